@@ -1,10 +1,12 @@
 """The real OpenSim Gait2354 walking trial through `hkf run`, given its folder.
 
-Usage: python examples/walking_trial.py PATH/TO/opensim_gait2354_subject01 [--out DIR]
+Usage: python examples/walking_trial.py PATH/TO/opensim_gait2354_subject01 [--out DIR] [--hip osim]
 
 Writes a trial TOML next to the outputs (the data folder is only read), runs
-markers → kinematics → inverse dynamics → static optimization → tibial force,
-and compares the stance-phase knee flexion moment with the peer's OpenSim ID.
+markers → kinematics → inverse dynamics → static optimization → tibial force
+on a model built from the static calibration, and compares the stance-phase
+hip and knee flexion moments with the peer's OpenSim ID. ``--hip osim`` takes
+the hip centre of the peer's scaled model instead of the Harrington regression.
 """
 
 import argparse
@@ -23,11 +25,12 @@ TRIAL = """name = "subject01_walk1"
 sex = "male"
 height_m = 1.80
 mass_kg = 72.6
-lengths_from_static = true
+geometry_from_static = true
 [markers]
 static = "{d}/subject01_static.trc"
 dynamic = "{d}/subject01_walk1.trc"
 markerset = "gait2354"
+hip = {hip}
 [[force_plates]]
 file = "{d}/subject01_walk1_grf.mot"
 force = ["ground_force_vx", "ground_force_vy", "ground_force_vz"]
@@ -43,23 +46,29 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", help="folder with the gait2354 subject01 files")
     parser.add_argument("--out", default=None)
+    parser.add_argument("--hip", choices=("harrington2007", "bell1990", "osim"), default="harrington2007",
+                        help="hip centre: a regression, or the peer's scaled OpenSim model")
     args = parser.parse_args(argv)
     data = Path(args.data).resolve()
     out = Path(args.out or tempfile.mkdtemp(prefix="hkf_walk_"))
     out.mkdir(parents=True, exist_ok=True)
     trial_file = out / "subject01_walk1.toml"
-    trial_file.write_text(TRIAL.format(d=data.as_posix()))
+    hip = (f'{{ osim = "{(data / "subject01_simbody.osim").as_posix()}" }}' if args.hip == "osim"
+           else f'"{args.hip}"')
+    trial_file.write_text(TRIAL.format(d=data.as_posix(), hip=hip))
     status = hkf_main(["run", str(trial_file), "-o", str(out)])
     trial = load_trial(trial_file)
     loads = inverse_dynamics(trial.model, trial.kinematics.q, trial.kinematics.v, trial.kinematics.a, trial.plates)
     peer = read_mot(data / "opensim_inverse_dynamics.sto")
     t = trial.kinematics.time
     inside = (t >= peer.time[0]) & (t <= peer.time[-1]) & trial.plates[0].loaded
-    ours = -loads.coordinate("knee_flexion")[inside] / 72.6  # OpenSim knee_angle_r is + in extension
-    theirs = np.interp(t[inside], peer.time, peer.column("knee_angle_r_moment")) / 72.6
-    r2 = 1 - np.sum((ours - theirs) ** 2) / np.sum((theirs - theirs.mean()) ** 2)
-    print(f"stance knee moment vs OpenSim (markers → hkf kinematics, Harrington HJC): "
-          f"R² {r2:.2f}, RMS {np.sqrt(np.mean((ours - theirs) ** 2)):.2f} N·m/kg")
+    print(f"stance moments vs OpenSim (markers → hkf kinematics, {trial.kinematics.methods['hip_centre']}):")
+    for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1),
+                               ("knee_flexion", "knee_angle_r_moment", -1)):  # knee_angle_r: + in extension
+        x = sign * loads.coordinate(ours)[inside] / 72.6
+        y = np.interp(t[inside], peer.time, peer.column(theirs)) / 72.6
+        r2 = 1 - np.sum((x - y) ** 2) / np.sum((y - y.mean()) ** 2)
+        print(f"  {ours}: R² {r2:.2f}, RMS {np.sqrt(np.mean((x - y) ** 2)):.2f} N·m/kg")
     return status
 
 

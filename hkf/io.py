@@ -16,6 +16,9 @@ TRC
 MOT / STO
     OpenSim tables: ``key=value`` header lines (``inDegrees`` among them) up to
     ``endheader``, a row of column labels starting with ``time``, then numbers.
+OSIM
+    OpenSim 4 model XML: only its markers (body, location) and where each
+    joint sits on its parent body are read (:func:`read_osim`).
 C3D
     Markers (POINT:UNITS), analog channels (ANALOG:LABELS/UNITS) and force
     platforms (force, centre of pressure and free moment in the lab frame, as
@@ -30,6 +33,7 @@ from __future__ import annotations
 import csv
 import logging
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,6 +54,8 @@ __all__ = [
     "read_sto",
     "read_c3d",
     "read_csv",
+    "OsimGeometry",
+    "read_osim",
     "write_sto",
     "write_mot",
     "write_csv",
@@ -653,3 +659,80 @@ def read_c3d(path: str | Path, *, up_axis: str) -> C3dData:
             rate=arate,
         ))
     return C3dData(markers, analogs, tuple(platforms))
+
+
+@dataclass(frozen=True)
+class OsimGeometry:
+    """Markers and joint locations of an OpenSim model (all in body frames, m).
+
+    Attributes
+    ----------
+    markers : dict of str to (str, ndarray (3,))
+        Marker name → (body name, location in that body's frame).
+    joints : dict of str to (str, ndarray (3,))
+        Joint name → (parent body name, "ground" for the lab, the joint's
+        location in the parent body frame: the translation of its parent
+        offset frame).
+    source : str
+    """
+
+    markers: dict
+    joints: dict
+    source: str
+
+
+def _osim_vector(element, tag: str, where: str) -> np.ndarray:
+    text = element.findtext(tag)
+    try:
+        v = np.array(text.split(), float)
+    except (AttributeError, ValueError):
+        raise LabFileError(f"{where}: <{tag}> is not 3 numbers: {text!r}") from None
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise LabFileError(f"{where}: <{tag}> is not 3 finite numbers: {text!r}")
+    return v
+
+
+def read_osim(path: str | Path) -> OsimGeometry:
+    """Markers and joint locations of an OpenSim 4 ``.osim`` model (:class:`OsimGeometry`).
+
+    Reads ``<Marker>`` (``socket_parent_frame`` and ``location``) and, per
+    ``<Joint>``, the ``translation`` of the ``PhysicalOffsetFrame`` its
+    ``socket_parent_frame`` names (OpenSim 4 format). A marker or joint on an
+    offset frame rather than a body is refused, as are OpenSim 3 files.
+    """
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise LabFileError(f"{path}: cannot read OpenSim model: {exc}") from None
+    version = root.get("Version", "")
+    if root.tag != "OpenSimDocument" or not version.isdigit() or int(version) < 40000:
+        raise LabFileError(f"{path}: not an OpenSim 4 model (root <{root.tag}> Version {root.get('Version')!r})")
+
+    def body_of(socket: str | None, where: str) -> str:
+        if socket == "/ground":
+            return "ground"
+        if not socket or not socket.startswith("/bodyset/") or socket.count("/") != 2:
+            raise LabFileError(f"{path}: {where} is attached to {socket!r}, not to a body (/bodyset/NAME)")
+        return socket.rsplit("/", 1)[1]
+
+    markers = {}
+    for m in root.iter("Marker"):
+        where = f"marker {m.get('name')!r}"
+        markers[m.get("name")] = (body_of(m.findtext("socket_parent_frame"), where),
+                                  _osim_vector(m, "location", f"{path}: {where}"))
+    joints = {}
+    for objects in root.iterfind(".//JointSet/objects"):
+        for joint in objects:
+            name, where = joint.get("name"), f"joint {joint.get('name')!r}"
+            parent = joint.findtext("socket_parent_frame")
+            frames = {f.get("name"): f for f in joint.iter("PhysicalOffsetFrame")}
+            if parent not in frames:
+                if joint.find("location_in_parent") is not None:
+                    raise LabFileError(f"{path}: {where} is in OpenSim 3 format (location_in_parent); "
+                                       "open and save the model in OpenSim 4")
+                continue  # attached to its parent's own frame: no offset to read
+            offset = frames[parent]
+            joints[name] = (body_of(offset.findtext("socket_parent"), f"{where} parent frame {parent!r}"),
+                            _osim_vector(offset, "translation", f"{path}: {where} parent frame {parent!r}"))
+    return OsimGeometry(markers, joints, str(path))

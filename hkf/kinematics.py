@@ -46,7 +46,7 @@ from __future__ import annotations
 import importlib.resources
 import logging
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -55,10 +55,11 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import butter, filtfilt
 from scipy.spatial.transform import Rotation
 
-from hkf.io import MarkerData, TimeSeries
+from hkf.io import MarkerData, TimeSeries, read_osim
 # JOINT_NAMES: the 13 joints after the free-flyer, q[7:20] / v[6:19] order (docs/design.md);
 # KNEE_ANTERIOR_PER_RAD: rollback law knee_anterior = 0.03 m · θ/π (SPEC §2).
 from hkf.model import JOINT_NAMES, KNEE_ANTERIOR_PER_RAD
+from hkf.urdf_gen.subject import Subject
 
 __all__ = [
     "JOINT_NAMES",
@@ -87,6 +88,7 @@ __all__ = [
     "score",
     "JointCentre",
     "functional_joint_centre",
+    "osim_hip_centre",
     "Calibration",
     "calibrate",
     "SegmentPoses",
@@ -95,6 +97,7 @@ __all__ = [
     "model_coordinates",
     "tangent_derivatives",
     "ModelKinematics",
+    "model_kinematics",
     "kinematics_from_markers",
 ]
 
@@ -717,6 +720,66 @@ def functional_joint_centre(
     return JointCentre(joint, method, res.proximal_local, res.distal_local, rms)
 
 
+def osim_hip_centre(
+    osim: str | Path,
+    static: MarkerData,
+    markerset: MarkerSet,
+    *,
+    joint: str = "hip_r",
+    max_rms: float = 0.01,
+    max_gap: int = 10,
+) -> JointCentre:
+    """The hip centre of a scaled OpenSim model, as a :class:`JointCentre` for :func:`calibrate`.
+
+    For users whose subject already has an OpenSim model scaled to this static
+    trial: the model's pelvis markers (the marker set's pelvis cluster, same
+    labels) are rigidly fitted (:func:`rigid_fit`) to their mean static
+    positions, which carries the joint's location on the pelvis body into the
+    static lab frame. hkf then uses the same hip centre as the OpenSim model.
+
+    Parameters
+    ----------
+    osim : path
+        OpenSim 4 model (:func:`hkf.io.read_osim`).
+    static : MarkerData
+        The static trial given to :func:`calibrate`.
+    markerset : MarkerSet
+    joint : str
+        The right hip joint of the model (its parent body carries the pelvis markers).
+    max_rms : float
+        Largest RMS distance between the model's and the trial's pelvis markers
+        after the fit, m (more: the model was not scaled to this trial).
+
+    Raises
+    ------
+    MarkerError
+        A pelvis marker missing from the model or on another body, or a fit
+        worse than ``max_rms``.
+    """
+    geometry = read_osim(osim)
+    if joint not in geometry.joints:
+        raise MarkerError(f"{geometry.source}: no joint {joint!r} (joints: {sorted(geometry.joints)})")
+    body, location = geometry.joints[joint]
+    labels = markerset.clusters["pelvis"]
+    wrong = [lab for lab in labels if geometry.markers.get(lab, ("",))[0] != body]
+    if wrong:
+        raise MarkerError(f"{geometry.source}: pelvis cluster markers {wrong} are not markers of body {body!r} "
+                          f"(the parent of {joint!r}) in the model")
+    filled = fill_gaps(static, labels, max_gap)
+    fit = rigid_fit(np.stack([geometry.markers[lab][1] for lab in labels]),
+                    np.stack([filled.marker(lab).mean(axis=0) for lab in labels])[None])
+    if fit.rms[0] > max_rms:
+        raise MarkerError(
+            f"{geometry.source}: its pelvis markers {list(labels)} are {fit.rms[0] * 1e3:.1f} mm RMS from those of "
+            f"{static.source} (limit {max_rms * 1e3:.0f} mm): was the model scaled to this static trial?"
+        )
+    centre = fit.rotation[0] @ location + fit.translation[0]
+    method = (f"OpenSim model {Path(geometry.source).name} ({joint}), pelvis markers fitted to the static trial "
+              f"with {fit.rms[0] * 1e3:.1f} mm RMS")
+    log.info("hip centre: %s", method)
+    return JointCentre("hip", method, centre, centre, 0.0)
+
+
 # --------------------------------------------------------------- calibration
 
 
@@ -757,6 +820,34 @@ class Calibration:
     lengths: dict[str, float]
     methods: dict[str, str]
     source: str
+
+    def subject(self, subject: Subject) -> Subject:
+        """``subject`` with this calibration's geometry, for a model consistent with these frames.
+
+        Sets ``anthropometrics`` thigh_length_m (HJC–KJC), shank_length_m
+        (KJC–AJC), pelvis_width_m (inter-ASIS) and ``hip_centre_m`` (the HJC in
+        the static pelvis frame). With them the anthropometric model's hip,
+        knee and ankle joints sit at this calibration's joint centres, so
+        :func:`model_coordinates` needs ankle translations only for soft-tissue
+        motion and the knee rollback. Values ``subject`` already states are
+        kept (and logged). Foot length is not set: the marker set's heel–toe
+        points need not be the model's.
+        """
+        if subject.landmarks:
+            raise ValueError(f"subject {subject.name!r} is scaled by its landmarks; the static calibration's "
+                             "lengths and hip centre apply to anthropometric scaling only")
+        measured = {
+            "thigh_length_m": self.lengths["femur"],
+            "shank_length_m": self.lengths["tibia"],
+            "pelvis_width_m": self.lengths["pelvis_width"],
+        }
+        kept = sorted(k for k in measured if k in subject.anthropometrics)
+        if subject.hip_centre_m is not None:
+            kept.append("hip_centre_m")
+        if kept:
+            log.info("%s: keeping the subject's own %s over the static calibration's", subject.name, kept)
+        hip = self.joint_offsets["hip"] if subject.hip_centre_m is None else subject.hip_centre_m
+        return replace(subject, anthropometrics={**measured, **subject.anthropometrics}, hip_centre_m=hip)
 
 
 def _landmark(markers: MarkerData, markerset: MarkerSet, name: str) -> np.ndarray:
@@ -1249,7 +1340,12 @@ def kinematics_from_markers(
     """
     ms = load_markerset(markerset) if isinstance(markerset, (str, Path)) else markerset
     cal = calibrate(static, ms, hip=hip, knee=knee, max_gap=max_gap, max_cluster_rms=max_cluster_rms)
-    poses = segment_poses(trial, cal, cutoff=cutoff, max_gap=max_gap, max_cluster_rms=max_cluster_rms)
+    return model_kinematics(segment_poses(trial, cal, cutoff=cutoff, max_gap=max_gap,
+                                          max_cluster_rms=max_cluster_rms), model)
+
+
+def model_kinematics(poses: SegmentPoses, model) -> ModelKinematics:
+    """q (:func:`model_coordinates`), v and a (:func:`tangent_derivatives`) of measured segment poses."""
     q = model_coordinates(poses, model)
     v, a = tangent_derivatives(model, q, poses.rate)
     methods = dict(poses.methods)

@@ -6,14 +6,16 @@ A trial file (paths relative to it)::
 
     [subject]                    # a subject TOML, or the fields inline
     file = "subject01.toml"      # sex, height_m, mass_kg, [anthropometrics] ...
-    lengths_from_static = true   # thigh/shank/foot/pelvis lengths from the static trial
+    geometry_from_static = true  # thigh, shank, pelvis width and hip centre from the
+                                 # static calibration (Calibration.subject)
 
     [markers]
     static = "subject01_static.trc"
     dynamic = "subject01_walk1.trc"
     markerset = "gait2354"       # shipped name or a TOML path
     up_axis = "y"                # vertical axis of the files; converted to Y up
-    hip = "harrington2007"       # or "bell1990"
+    hip = "harrington2007"       # or "bell1990", or { osim = "subject01_scaled.osim" }
+                                 # (the hip centre of an OpenSim model scaled to the static)
 
     [[force_plates]]             # OpenSim .mot or CSV columns, or a C3D platform
     file = "subject01_walk1_grf.mot"
@@ -53,7 +55,10 @@ import numpy as np
 from .contact import MeasuredContact, check_posture, normative_contact, resample_contact
 from .dynamics import ForcePlate
 from .io import read_c3d, read_csv, read_mot, read_trc
-from .kinematics import ModelKinematics, butterworth, calibrate, kinematics_from_markers, load_markerset
+from .kinematics import (
+    Calibration, ModelKinematics, butterworth, calibrate, load_markerset, model_kinematics, osim_hip_centre,
+    segment_poses,
+)
 from .model import HkfModel, build_model
 from .urdf_gen.subject import Subject
 
@@ -123,9 +128,9 @@ def read_trial_file(path: str | Path) -> dict:
     return doc
 
 
-def _subject(doc: dict, base: Path, where: str, lengths: dict | None) -> Subject:
+def _subject(doc: dict, base: Path, where: str, calibration: Calibration) -> Subject:
     table = dict(_require(doc, "subject", where))
-    use_static = table.pop("lengths_from_static", False)
+    use_static = table.pop("geometry_from_static", False)
     if "file" in table:
         subject = Subject.from_toml(_path(base, table.pop("file"), f"{where} [subject] file"))
         if table:
@@ -135,10 +140,12 @@ def _subject(doc: dict, base: Path, where: str, lengths: dict | None) -> Subject
             subject = Subject(**table)
         except TypeError as exc:
             raise TrialError(f"{where}: [subject]: {exc}") from None
-    if use_static and lengths:
-        subject.anthropometrics = {**lengths, **subject.anthropometrics}
-        subject.validate(where)
-    return subject
+    if not use_static:
+        return subject
+    try:
+        return calibration.subject(subject)
+    except ValueError as exc:
+        raise TrialError(f"{where}: [subject] geometry_from_static: {exc}") from None
 
 
 def _plate(table: dict, base: Path, where: str, time: np.ndarray, up_axis: str, cutoff: float) -> ForcePlate:
@@ -202,16 +209,15 @@ def load_trial(path: str | Path) -> TrialInputs:
         log.info("static %.6g Hz and dynamic %.6g Hz differ (only the static mean is used)", static.rate, dynamic.rate)
     markerset = load_markerset(markers.get("markerset", "gait2354"))
     hip = markers.get("hip", "harrington2007")
+    if isinstance(hip, dict):
+        if set(hip) != {"osim"}:
+            raise TrialError(f"{where} [markers] hip: a table must be {{ osim = \"MODEL.osim\" }}, got {hip}")
+        hip = osim_hip_centre(_path(base, hip["osim"], f"{where} [markers] hip osim"), static, markerset)
     cal = calibrate(static, markerset, hip=hip)
-    lengths = {
-        "thigh_length_m": cal.lengths.get("femur"),
-        "shank_length_m": cal.lengths.get("tibia"),
-    }
-    lengths = {k: float(v) for k, v in lengths.items() if v is not None}
-    model = build_model(_subject(doc, base, where, lengths))
+    model = build_model(_subject(doc, base, where, cal))
     options = doc.get("options", {})
     cutoff = float(options.get("cutoff_hz", 6.0))
-    kin = kinematics_from_markers(static, dynamic, markerset, model, hip=hip, cutoff=cutoff)
+    kin = model_kinematics(segment_poses(dynamic, cal, cutoff=cutoff), model)
     plates = [
         _plate(t, base, f"{where} [[force_plates]] #{i + 1}", kin.time, up, cutoff)
         for i, t in enumerate(doc.get("force_plates", []))

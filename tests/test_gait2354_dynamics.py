@@ -10,6 +10,10 @@ translations absorb the remaining AJC mismatch (SPEC §2). Coordinates are
 low-passed at 6 Hz as in the peer's setup. The right-foot reaction is a
 :class:`ForcePlate` on the foot. Stance-phase hip and knee flexion moments
 (N·m/kg) must agree with ``opensim_inverse_dynamics.sto``: R² ≥ 0.9.
+
+The same comparison from markers (static + walk → hkf kinematics on a model
+built from the static calibration, as ``hkf run`` does) checks the whole
+marker-driven path, with the default and with the peer's hip centre.
 """
 
 import xml.etree.ElementTree as ET
@@ -145,3 +149,53 @@ def test_stance_hip_and_knee_moments_match_opensim():
         r2 = 1 - np.sum((x - y) ** 2) / np.sum((y - y.mean()) ** 2)
         rms = np.sqrt(np.mean((x - y) ** 2))
         assert r2 >= 0.9 and rms <= 0.15, f"{ours}: R² {r2:.3f}, RMS {rms:.3f} N·m/kg"
+
+
+TRIAL = """name = "walk"
+[subject]
+sex = "male"
+height_m = 1.80
+mass_kg = 72.6
+geometry_from_static = true
+[markers]
+static = "{d}/subject01_static.trc"
+dynamic = "{d}/subject01_walk1.trc"
+markerset = "gait2354"
+hip = {hip}
+[[force_plates]]
+file = "{d}/subject01_walk1_grf.mot"
+force = ["ground_force_vx", "ground_force_vy", "ground_force_vz"]
+cop = ["ground_force_px", "ground_force_py", "ground_force_pz"]
+moment = ["ground_torque_x", "ground_torque_y", "ground_torque_z"]
+body = "foot"
+"""
+
+
+@pytest.mark.parametrize("hip, min_r2", [
+    # Harrington's HJC is 35 mm anterior of the peer's: the hip moment differs by
+    # about GRF × 35 mm, the knee moment hardly (measured R² 0.63 and 0.91)
+    ('"harrington2007"', {"knee_flexion": 0.85}),
+    # the peer's own HJC: measured hip 0.95, knee 0.90
+    ('{{ osim = "{d}/subject01_simbody.osim" }}', {"hip_flexion": 0.9, "knee_flexion": 0.85}),
+])
+def test_marker_driven_stance_moments_match_opensim(tmp_path, hip, min_r2):
+    """Markers → hkf kinematics on a model built from the static calibration → ID (the `hkf run` path)."""
+    from hkf.trial import load_trial
+
+    path = tmp_path / "walk.toml"
+    path.write_text(TRIAL.format(d=DATA.as_posix(), hip=hip.format(d=DATA.as_posix())))
+    trial = load_trial(path)
+    pm, cal_hip = trial.model.pin_model, trial.model.subject.hip_centre_m
+    assert pm.jointPlacements[pm.getJointId("hip_flexion")].translation == pytest.approx(cal_hip, abs=1e-15)
+    kin = trial.kinematics
+    result = inverse_dynamics(trial.model, kin.q, kin.v, kin.a, trial.plates)
+    id_labels, peer = table("opensim_inverse_dynamics.sto")
+    stance = trial.plates[0].loaded & (kin.time >= peer[0, 0]) & (kin.time <= peer[-1, 0])
+    assert 40 <= stance.sum() <= 50
+    for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1), ("knee_flexion", "knee_angle_r_moment", -1)):
+        if ours not in min_r2:
+            continue
+        x = sign * result.coordinate(ours)[stance] / 72.6
+        y = np.interp(kin.time[stance], peer[:, 0], peer[:, id_labels.index(theirs)]) / 72.6
+        r2 = 1 - np.sum((x - y) ** 2) / np.sum((y - y.mean()) ** 2)
+        assert r2 >= min_r2[ours], f"{ours}: R² {r2:.3f}"

@@ -1,11 +1,13 @@
 """hkf.kinematics on the real OpenSim Gait2354 walking trial, against the peer's IK.
 
 The peer (OpenSim IK, ``subject01_walk1_ik.mot``) placed the hip centre where
-its scaled model has it; our default is the Harrington et al. (2007)
-regression, which on this subject lies 35 mm anterior of it. The femur's long
-axis, and with it knee flexion, then differs by a near-constant ~4.5°. The
-pipeline itself (reconstruction, frames, Cardan angles) is checked with the
-peer model's HJC; the regression is checked for shape, and its offset shown.
+its scaled model has it. With that hip centre (``hip=osim_hip_centre(...)``,
+checked here against an independent reading of the .osim) the pipeline
+(reconstruction, frames, Cardan angles) must follow the peer within 5° RMS.
+Our default, the Harrington et al. (2007) regression, lies 35 mm anterior of
+the peer's hip centre on this subject: the femur's long axis, and with it knee
+flexion, then differs by a near-constant ~4.5°; it is checked for shape, and
+its offset shown (a strict xfail records that it misses 5°).
 """
 
 import logging
@@ -65,12 +67,21 @@ def compare(poses, ik):
     }
 
 
+def test_osim_hip_centre_matches_an_independent_reading(trials):
+    static, _, _, ms = trials
+    ours = K.osim_hip_centre(DATA / "subject01_simbody.osim", static, ms)
+    np.testing.assert_allclose(ours.proximal_local, peer_hjc(static, ms).proximal_local, atol=1e-12)
+    assert "subject01_simbody.osim (hip_r)" in ours.method
+
+
 def test_knee_and_hip_follow_peer_ik_with_the_peer_hjc(trials):
     static, walk, ik, ms = trials
-    poses = K.segment_poses(walk, K.calibrate(static, ms, hip=peer_hjc(static, ms)))
+    poses = K.segment_poses(walk, K.calibrate(static, ms, hip=K.osim_hip_centre(DATA / "subject01_simbody.osim",
+                                                                             static, ms)))
     assert "lat_epicondyle" in poses.methods["reconstructed"] and "lat_malleolus" in poses.methods["reconstructed"]
     fig = compare(poses, ik)
     log.info("peer HJC: %s", fig)
+    assert poses.methods["hip_centre"].startswith("OpenSim model subject01_simbody.osim")
     assert fig["knee_rms"] <= 5.0
     assert fig["hip_r2"] >= 0.95
 
@@ -94,20 +105,28 @@ def test_regression_hjc_knee_within_5_degrees(trials):
 
 
 def test_full_pipeline_on_a_subject_model(trials):
+    """A model built from the static calibration (Calibration.subject): its chain meets the
+    measured foot within a few mm in the static trial and within 25 mm while walking."""
     from hkf.model import build_model
+    from hkf.urdf_gen.subject import Subject
 
     static, walk, _, ms = trials
     cal = K.calibrate(static, ms)
-    model = build_model(sex="male", height_m=1.80, mass_kg=72.6, anthropometrics={
-        "thigh_length_m": cal.lengths["femur"], "shank_length_m": cal.lengths["tibia"],
-        "pelvis_width_m": cal.lengths["pelvis_width"]})
+    model = build_model(cal.subject(Subject(sex="male", height_m=1.80, mass_kg=72.6)))
+
+    def ankle_translations(kin):
+        named = kin.coordinates()
+        return np.column_stack([named[n] for n in ("ankle_tx", "ankle_ty", "ankle_tz")])
+
+    standing = K.kinematics_from_markers(static, static, ms, model)
+    assert np.abs(ankle_translations(standing)).max() < 0.005  # marker noise and sway only, m
     kin = K.kinematics_from_markers(static, walk, ms, model)
     assert kin.q.shape == (151, 20) and kin.v.shape == kin.a.shape == (151, 19)
     assert np.isfinite(kin.q).all() and np.isfinite(kin.a).all()
     named = kin.coordinates()
     assert 55 < named["knee_flexion"].max() < 75  # swing-phase peak of walking, degrees
-    ankle_t = np.column_stack([named[n] for n in ("ankle_tx", "ankle_ty", "ankle_tz")])
-    assert np.abs(ankle_t).max() < 0.05  # the chain's mismatch with the measured foot, m
+    # soft-tissue motion of the clusters and the 1 cm knee rollback at 60°, m
+    assert np.abs(ankle_translations(kin)).max() < 0.025
     pm = model.pin_model
     data = pm.createData()
     tau = np.array([pin.rnea(pm, data, kin.q[k], kin.v[k], kin.a[k]) for k in range(0, 151, 25)])

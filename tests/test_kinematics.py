@@ -299,6 +299,77 @@ def test_round_trip_on_the_hkf_model():
     assert kin.methods["hip_centre"] == "model HJC"
 
 
+def test_subject_model_from_the_calibration_places_its_joints_at_the_measured_centres(synthetic):
+    """Calibration.subject → build_model: the model's hip, knee and ankle joints are the
+    calibration's, so markers of the design model come back as its exact motion."""
+    from hkf.model import build_model
+    from hkf.urdf_gen.subject import Subject
+
+    design, ms, static, dynamic, q_true = synthetic
+    cal = K.calibrate(static, ms)
+    subject = cal.subject(Subject(sex="female", height_m=1.70, mass_kg=62.0))
+    assert subject.anthropometrics == pytest.approx(
+        {"thigh_length_m": 0.42, "shank_length_m": 0.40, "pelvis_width_m": PW}, abs=1e-12)
+    model = build_model(subject)
+    pm = model.pin_model
+    for joint, expected in (("hip_flexion", HJC), ("knee_flexion", KJC), ("ankle_tx", AJC)):
+        np.testing.assert_allclose(pm.jointPlacements[pm.getJointId(joint)].translation, expected, atol=1e-12)
+    kin = K.kinematics_from_markers(static, dynamic, ms, model, cutoff=None)
+    np.testing.assert_allclose(kin.q[:, 7:], q_true[:, 7:], atol=1e-9)  # ankle translations included
+    # what the subject states is kept; a landmark-scaled subject is refused
+    own = cal.subject(Subject(sex="female", height_m=1.70, mass_kg=62.0, anthropometrics={"thigh_length_m": 0.40}))
+    assert own.anthropometrics["thigh_length_m"] == 0.40
+    with pytest.raises(ValueError, match="landmarks"):
+        cal.subject(Subject(sex="male", height_m=1.8, mass_kg=80.0, landmarks={"heel": [0.0, 0.0, 0.0]}))
+
+
+def write_osim(path, markers, hip, version="40000"):
+    """A minimal OpenSim 4 model: pelvis markers and the hip_r location on the pelvis body (m)."""
+    marker_xml = "".join(
+        f'<Marker name="{name}"><socket_parent_frame>/bodyset/pelvis</socket_parent_frame>'
+        f'<location>{" ".join(str(float(x)) for x in p)}</location></Marker>' for name, p in markers.items())
+    path.write_text(
+        f'<?xml version="1.0"?><OpenSimDocument Version="{version}"><Model name="m">'
+        '<BodySet><objects><Body name="pelvis"/><Body name="femur_r"/></objects></BodySet>'
+        '<JointSet><objects><CustomJoint name="hip_r"><socket_parent_frame>pelvis_offset</socket_parent_frame>'
+        '<frames><PhysicalOffsetFrame name="pelvis_offset"><socket_parent>/bodyset/pelvis</socket_parent>'
+        f'<translation>{" ".join(str(float(x)) for x in hip)}</translation></PhysicalOffsetFrame></frames></CustomJoint>'
+        f'</objects></JointSet><MarkerSet><objects>{marker_xml}</objects></MarkerSet></Model></OpenSimDocument>')
+    return path
+
+
+def test_osim_hip_centre_carries_the_models_hip_into_the_static_trial(synthetic, tmp_path):
+    """An OpenSim pelvis frame placed and turned differently from Appendix F's: the hip
+    centre it holds comes back in the pelvis frame, and errors name what is wrong."""
+    _, ms, static, _, _ = synthetic
+    true_hjc = np.array([-0.072, -0.068, 0.0855])  # pelvis frame (Appendix F), m
+    R0 = Rotation.from_rotvec([0.1, -0.3, 0.2]).as_matrix()  # OpenSim body frame in ours
+    d0 = np.array([-0.1, 0.02, 0.0])
+
+    def in_osim(p):
+        return R0.T @ (np.asarray(p, float) - d0)
+
+    markers = {lab: in_osim(BODY_MARKERS["root_joint"][lab]) for lab in ms.clusters["pelvis"]}
+    osim = write_osim(tmp_path / "m.osim", markers, in_osim(true_hjc))
+    hip = K.osim_hip_centre(osim, static, ms)
+    assert "m.osim (hip_r)" in hip.method
+    cal = K.calibrate(static, ms, hip=hip)
+    np.testing.assert_allclose(cal.joint_offsets["hip"], true_hjc, atol=1e-12)
+    assert cal.methods["hip_centre"] == hip.method
+
+    missing = dict(markers)
+    missing.pop("PELVIS_3")
+    with pytest.raises(K.MarkerError, match="PELVIS_3"):
+        K.osim_hip_centre(write_osim(tmp_path / "missing.osim", missing, in_osim(true_hjc)), static, ms)
+    unscaled = {lab: 1.2 * p for lab, p in markers.items()}
+    with pytest.raises(K.MarkerError, match="scaled to this static trial"):
+        K.osim_hip_centre(write_osim(tmp_path / "unscaled.osim", unscaled, in_osim(true_hjc)), static, ms)
+    with pytest.raises(K.MarkerError, match="no joint 'hip_l'"):
+        K.osim_hip_centre(osim, static, ms, joint="hip_l")
+    with pytest.raises(io.LabFileError, match="not an OpenSim 4 model"):
+        K.osim_hip_centre(write_osim(tmp_path / "old.osim", markers, true_hjc, version="30000"), static, ms)
+
+
 def test_tangent_derivatives_exact_for_constant_twist(synthetic):
     model = synthetic[0]
     v0 = np.random.default_rng(2).normal(size=model.nv)

@@ -70,7 +70,7 @@ def test_demo_writes_results_and_summary(tmp_path):
 def _walk_trial(tmp_path, **changes):
     lines = {
         "name": '"walk"',
-        "subject": 'sex = "male"\nheight_m = 1.80\nmass_kg = 72.6\nlengths_from_static = true',
+        "subject": 'sex = "male"\nheight_m = 1.80\nmass_kg = 72.6\ngeometry_from_static = true',
         "markers": f'static = "{DATA / "subject01_static.trc"}"\ndynamic = "{DATA / "subject01_walk1.trc"}"\n'
                    'markerset = "gait2354"',
         "force_plates": f'file = "{DATA / "subject01_walk1_grf.mot"}"\n'
@@ -102,6 +102,12 @@ def test_hkf_id_on_the_walking_trial(tmp_path, capsys):
         ({"contact": 'source = "normative"\nposture = "XX"'}, "valid"),
         ({"markers": 'static = "missing.trc"\ndynamic = "missing.trc"'}, "file not found"),
         ({"contact": 'source = "sensor"'}, "source"),
+        ({"markers": f'static = "{DATA / "subject01_static.trc"}"\ndynamic = "{DATA / "subject01_walk1.trc"}"\n'
+                     'markerset = "gait2354"\nhip = { model = "subject01.osim" }'}, "osim"),
+        ({"markers": f'static = "{DATA / "subject01_static.trc"}"\ndynamic = "{DATA / "subject01_walk1.trc"}"\n'
+                     'markerset = "gait2354"\nhip = { osim = "absent.osim" }'}, "file not found"),
+        ({"subject": 'sex = "male"\nheight_m = 1.80\nmass_kg = 72.6\nlengths_from_static = true'},
+         "lengths_from_static"),
     ],
 )
 def test_bad_trials_are_refused_without_outputs(tmp_path, capsys, change, message):

@@ -9,7 +9,7 @@ from hkf.cli import main
 from hkf.model import COORDINATES, build_model, load_model
 from hkf.modeldata import load_landmarks
 from hkf.urdf_gen.build import build_model_spec
-from hkf.urdf_gen.subject import Subject
+from hkf.urdf_gen.subject import Subject, SubjectError
 from hkf.urdf_gen.urdf import KNEE_ANTERIOR_PER_RAD
 
 EXPECTED_AXES = {
@@ -122,6 +122,46 @@ def test_neutral_pose_reproduces_scaled_joint_centres():
     assert np.linalg.norm(f("right_asis") - f("left_asis")) == pytest.approx(0.26, abs=1e-3)
     assert d.oMf[m.body_frame_ids["tibia"]].translation == pytest.approx(kjc, abs=1e-9)
     assert d.oMf[m.body_frame_ids["foot"]].translation == pytest.approx(ajc, abs=1e-9)
+
+
+def test_measured_hip_centre_moves_the_pelvis_geometry_with_it():
+    """hip_centre_m: the hip joint sits there and pelvic points keep their offsets from it."""
+    base = dict(sex="male", height_m=1.80, mass_kg=75.0, anthropometrics={"pelvis_width_m": 0.27})
+    plain = build_model_spec(Subject(**base))
+    hjc = np.array([-0.06, -0.095, 0.092])
+    moved = build_model_spec(Subject(**base, hip_centre_m=hjc))
+    assert moved.joint_origins_m["hip_flexion"] == pytest.approx(hjc, abs=1e-15)
+    shift = hjc - plain.joint_origins_m["hip_flexion"]
+    assert np.linalg.norm(shift) > 0.01
+    for pa, pb in zip(plain.muscles.paths, moved.muscles.paths):
+        for (body, a), (_, b) in zip(pa, pb):
+            assert b == pytest.approx(a + shift if body == "pelvis" else a, abs=1e-12)
+    assert moved.landmarks["right_asis"][1] == pytest.approx(plain.landmarks["right_asis"][1] + shift, abs=1e-12)
+    assert moved.inertias["pelvis"].mass_kg == pytest.approx(plain.inertias["pelvis"].mass_kg)
+    assert any("hip_centre_m" in n for n in moved.notes)
+    m = build_model(Subject(**base, hip_centre_m=hjc))
+    assert m.pin_model.jointPlacements[m.pin_model.getJointId("hip_flexion")].translation == pytest.approx(hjc)
+
+
+@pytest.mark.parametrize("hip, message", [
+    ([0.0, -0.09], "3 finite numbers"),
+    ([-60.0, -90.0, 90.0], "not a right hip centre"),  # mm given as m
+    ([-0.06, -0.09, -0.09], "not a right hip centre"),  # the left hip
+])
+def test_bad_hip_centre_is_refused(hip, message):
+    with pytest.raises(SubjectError, match=message):
+        Subject(sex="male", height_m=1.8, mass_kg=75.0, hip_centre_m=hip)
+
+
+def test_hip_centre_in_subject_toml(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('sex = "female"\nheight_m = 1.65\nmass_kg = 60.0\nhip_centre_m = [-0.055, -0.085, 0.088]\n')
+    s = Subject.from_toml(path)
+    assert s.hip_centre_m == pytest.approx([-0.055, -0.085, 0.088])
+    assert Subject(**s.to_dict()).hip_centre_m == pytest.approx(s.hip_centre_m)
+    with pytest.raises(SubjectError, match="not both"):
+        Subject(sex="male", height_m=1.8, mass_kg=75.0, hip_centre_m=[-0.05, -0.09, 0.09],
+                landmarks={"right_asis": [0.0, 1.0, 0.12]})
 
 
 def _zxy(R):

@@ -79,10 +79,19 @@ def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> Mo
             "pelvis_width_m": np.linalg.norm(src_lm["right_asis"] - src_lm["left_asis"]),
         }
         scale_factors = anthropometric_scale_factors(source_lengths, subject, de_leva)
+        # A measured hip centre: scale the pelvis about it, not about mid-ASIS, so
+        # the hip joint sits where it was measured and the pelvic attachments keep
+        # their (scaled) donor position relative to it.
+        shift = {body: np.zeros(3) for body in BODIES}
+        if subject.hip_centre_m is not None:
+            donor_hjc = scale_factors["pelvis"] * to_body(frames["pelvis"], src_lm["hip_joint_centre"])
+            shift["pelvis"] = subject.hip_centre_m - donor_hjc
+            log.info("pelvis scaled about the measured hip centre, %s mm from the scaled donor's",
+                     np.round(1e3 * shift["pelvis"], 1))
 
         def in_body(body: str, p: np.ndarray) -> np.ndarray:
             frame_body = "tibia" if body == "patella" else body
-            return scale_factors[frame_body] * to_body(frames[frame_body], p)
+            return scale_factors[frame_body] * to_body(frames[frame_body], p) + shift[frame_body]
 
 
     # Patella-segment landmarks move with knee flexion: they live in the patella table.
@@ -161,6 +170,9 @@ def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> Mo
         "PCSA is not scaled with the subject (the thesis kept the donor's PCSA); fibre lengths scale with the femur.",
         "Inertia: de Leva (1996) Table 4 by sex; pelvis = lower trunk (OMPH–MIDH).",
     ]
+    if subject.hip_centre_m is not None:
+        notes.append("Pelvis scaled about the subject's measured hip centre (hip_centre_m), "
+                     "so its landmarks, e.g. the ASISs, move with it off the frame's axes.")
     # Joint angles of the measured pose (the cadaver's, or the subject's static
     # trial): Appendix F frames make e.g. tibial torsion appear as knee rotation,
     # so synthetic motions start from these off-sagittal angles, not from zero.

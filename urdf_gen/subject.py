@@ -20,6 +20,8 @@ TOML layout::
     [landmarks]             # optional, metres, one common frame (e.g. a static trial)
     right_asis = [0.1, 0.9, 0.12]
     ...
+
+    hip_centre_m = [-0.06, -0.09, 0.09]   # optional: right HJC in the pelvis frame (m)
 """
 
 from __future__ import annotations
@@ -58,6 +60,13 @@ class Subject:
         names as in ``models/landmarks.csv``; when given, scaling is by
         per-segment similarity (Umeyama 1991) instead of by lengths.
     name : used for the URDF robot name and file names.
+    hip_centre_m : optional (3,) right hip joint centre in the pelvis frame
+        (x anterior, y superior, z right, origin mid-ASIS; SPEC §1), m, e.g.
+        from a static-trial calibration (:meth:`hkf.kinematics.Calibration.subject`).
+        With anthropometric scaling the pelvis geometry is scaled about this
+        point, so the hip joint sits where it was measured and keeps its
+        donor relation to the pelvic muscle attachments. Not combined with
+        ``landmarks``, which carry their own ``hip_joint_centre``.
     """
 
     sex: str
@@ -66,6 +75,7 @@ class Subject:
     anthropometrics: dict = field(default_factory=dict)
     landmarks: dict = field(default_factory=dict)
     name: str = "hkf_subject"
+    hip_centre_m: np.ndarray | None = None
 
     def __post_init__(self):
         self.validate()
@@ -93,6 +103,18 @@ class Subject:
             if np.max(np.abs(p)) > 10.0:
                 raise SubjectError(f"{source}: landmark '{key}' = {value!r} is > 10 m from the origin; metres expected")
         self.landmarks = {k: np.asarray(v, dtype=float) for k, v in self.landmarks.items()}
+        if self.hip_centre_m is not None:
+            p = np.asarray(self.hip_centre_m, dtype=float)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise SubjectError(f"{source}: hip_centre_m must be 3 finite numbers (m), got {self.hip_centre_m!r}")
+            if not (np.linalg.norm(p) < 0.3 and p[1] < 0.0 and p[2] > 0.0):
+                raise SubjectError(
+                    f"{source}: hip_centre_m = {p.tolist()} is not a right hip centre in the pelvis frame "
+                    "(expected below (y < 0) and right of (z > 0) mid-ASIS, within 0.3 m; metres)"
+                )
+            if self.landmarks:
+                raise SubjectError(f"{source}: give hip_centre_m or landmarks (with hip_joint_centre), not both")
+            self.hip_centre_m = p
         if not self.name.replace("_", "").replace("-", "").isalnum():
             raise SubjectError(f"{source}: name {self.name!r} must be letters, digits, '_' or '-'")
 
@@ -104,7 +126,7 @@ class Subject:
                 doc = tomllib.load(f)
         except (OSError, tomllib.TOMLDecodeError) as exc:
             raise SubjectError(f"{path}: cannot read subject file: {exc}") from None
-        known = {"name", "sex", "height_m", "mass_kg", "anthropometrics", "landmarks"}
+        known = {"name", "sex", "height_m", "mass_kg", "anthropometrics", "landmarks", "hip_centre_m"}
         unknown = set(doc) - known
         if unknown:
             raise SubjectError(f"{path}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
@@ -119,6 +141,7 @@ class Subject:
                 anthropometrics=dict(doc.get("anthropometrics", {})),
                 landmarks=dict(doc.get("landmarks", {})),
                 name=doc.get("name", path.stem),
+                hip_centre_m=doc.get("hip_centre_m"),
             )
         except SubjectError as exc:
             raise SubjectError(str(exc).replace("subject:", f"{path}:", 1)) from None
@@ -131,4 +154,5 @@ class Subject:
             "mass_kg": self.mass_kg,
             "anthropometrics": dict(self.anthropometrics),
             "landmarks": {k: [float(x) for x in v] for k, v in self.landmarks.items()},
+            "hip_centre_m": None if self.hip_centre_m is None else [float(x) for x in self.hip_centre_m],
         }
