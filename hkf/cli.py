@@ -77,6 +77,11 @@ def _trial_and_contact(path):
     return trial, trial_contact_pairs(trial, ascent), phases
 
 
+def _provenance(kin) -> dict:
+    """STO header entries ``hkf_<key>=...`` saying how the kinematics were made."""
+    return {f"hkf_{key}": value for key, value in kin.methods.items()}
+
+
 def cmd_id(args) -> int:
     from .dynamics import inverse_dynamics
     from .io import TimeSeries, write_csv, write_sto
@@ -99,7 +104,8 @@ def cmd_id(args) -> int:
                     labels.append(f"{group}_{name}_{axis}_{j.frame}")
                     cols.append(vec[:, a])
         tables.append((condition, TimeSeries(kin.time, tuple(labels), np.column_stack(cols), kin.rate,
-                                             ("",) * len(labels), in_degrees=False, name=f"{trial.name}_{condition}_id")))
+                                             ("",) * len(labels), in_degrees=False, header=_provenance(kin),
+                                             name=f"{trial.name}_{condition}_id")))
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)  # everything above succeeded: nothing partial is written
     for condition, series in tables:
@@ -116,9 +122,12 @@ def cmd_run(args) -> int:
     trial, pairs, phases = _trial_and_contact(args.trial)
     kin = trial.kinematics
     print(f"  {len(kin.q)} frames at {kin.rate:g} Hz; contact: {trial.contact.get('source', 'none')}")
+    for key in ("hip_centre", "knee_centre", "ankle_centre"):
+        print(f"  {key.replace('_', ' ')}: {kin.methods[key]}")
     sigma = float(trial.options.get("specific_tension_n_per_cm2", 30.0))
     result = analyse_trial(trial.model, trial.name, kin.time, kin.q, kin.v, kin.a, trial.plates, pairs,
-                           posture=trial.contact.get("posture"), phases=phases, specific_tension_n_per_cm2=sigma)
+                           posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
+                           specific_tension_n_per_cm2=sigma)
     rows = summarise(result)
     out = Path(args.output)
     for path in write_trial(result, out):

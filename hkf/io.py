@@ -33,6 +33,7 @@ from __future__ import annotations
 import csv
 import logging
 import math
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -312,7 +313,7 @@ def read_trc(path: str | Path, *, up_axis: str = "y") -> MarkerData:
         field that is not a number (the message names line, marker and axis).
     """
     path = Path(path)
-    lines = path.read_text().splitlines()
+    lines = path.read_text(encoding="utf-8").splitlines()
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise LabFileError(f"{path}: not a TRC file (first line must start with 'PathFileType')")
     keys, values = lines[1].split("\t"), lines[2].split("\t")
@@ -381,7 +382,7 @@ def read_mot(path: str | Path) -> TimeSeries:
         of fields or a field that is not a number (naming line and column).
     """
     path = Path(path)
-    lines = path.read_text().splitlines()
+    lines = path.read_text(encoding="utf-8").splitlines()
     try:
         end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
     except StopIteration:
@@ -440,24 +441,37 @@ def write_sto(path: str | Path, series: TimeSeries, *, in_degrees: bool | None =
     in_degrees : bool, optional
         The ``inDegrees`` flag; defaults to ``series.in_degrees`` and must be
         known from one of them.
+
+    ``series.header`` entries other than those written here (version, nRows,
+    nColumns, inDegrees) follow as ``key=value`` lines, e.g. how the data were
+    made; keys are letters, digits, ``_`` and ``.``, values one line.
     """
     path = Path(path)
     flag = series.in_degrees if in_degrees is None else in_degrees
     if flag is None:
         raise ValueError(f"{path}: state in_degrees (the series does not say whether its angles are degrees)")
     n_rows, n_cols = series.data.shape
+    extra = []
+    for key, value in series.header.items():
+        if key in ("version", "nRows", "nColumns", "inDegrees"):
+            continue
+        value = str(value)
+        if not re.fullmatch(r"[A-Za-z0-9_.]+", key) or "\n" in value or value.strip().lower() == "endheader":
+            raise ValueError(f"{path}: header entry {key!r}={value!r} cannot be written as one key=value line")
+        extra.append(f"{key}={value}")
     lines = [
         series.name or path.stem,
         "version=1",
         f"nRows={n_rows}",
         f"nColumns={n_cols + 1}",
         f"inDegrees={'yes' if flag else 'no'}",
+        *extra,
         "endheader",
         "\t".join(("time",) + tuple(series.labels)),
     ]
     table = np.column_stack([series.time, series.data])
     lines += ["\t".join(f"{x:.10g}" for x in row) for row in table]
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
@@ -511,7 +525,7 @@ def read_csv(
         stated), conflicting units, or a field that is not a number.
     """
     path = Path(path)
-    with path.open(newline="") as fh:
+    with path.open(newline="", encoding="utf-8") as fh:
         rows = list(csv.reader(fh, delimiter=delimiter))
     rows = [r for r in rows if any(s.strip() for s in r)]
     if not rows:
@@ -563,7 +577,7 @@ def write_csv(path: str | Path, series: TimeSeries, *, delimiter: str = ",") -> 
     path = Path(path)
     header = ["time [s]"] + [f"{lab} [{u}]" if u else lab for lab, u in zip(series.labels, series.units)]
     table = np.column_stack([series.time, series.data])
-    with path.open("w", newline="") as fh:
+    with path.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh, delimiter=delimiter)
         writer.writerow(header)
         writer.writerows([["" if np.isnan(x) else f"{x:.10g}" for x in row] for row in table])

@@ -240,14 +240,14 @@ def load_markerset(name: str | Path) -> MarkerSet:
     """
     path = Path(name)
     if path.suffix == ".toml":
-        text, source = path.read_text(), str(path)
+        text, source = path.read_text(encoding="utf-8"), str(path)
     else:
         folder = importlib.resources.files("hkf.models") / "markersets"
         res = folder / f"{name}.toml"
         if not res.is_file():
             shipped = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
             raise FileNotFoundError(f"no shipped marker set {name!r}; shipped: {shipped}")
-        text, source = res.read_text(), f"hkf.models/markersets/{name}.toml"
+        text, source = res.read_text(encoding="utf-8"), f"hkf.models/markersets/{name}.toml"
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -1314,6 +1314,7 @@ class ModelKinematics:
             rate=self.rate,
             units=("m",) * 3 + ("",) * 4 + tuple("m" if n in _PRISMATIC else "deg" for n in JOINT_NAMES),
             in_degrees=True,
+            header={f"hkf_{key}": value for key, value in self.methods.items()},
             name="hkf_coordinates",
             source=self.poses.source,
         )

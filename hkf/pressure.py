@@ -395,7 +395,7 @@ def write_pressure_frames(path: str | Path, frames: PressureFrames) -> Path:
                 f"{v * scale:.10g}" if frames.sensing[r, c] else _NON_SENSING for c, v in enumerate(frame[r])
             ))
         lines.append("")
-    path.write_text("\n".join(lines))
+    path.write_text("\n".join(lines), encoding="utf-8")
     return path
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import csv
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +52,8 @@ class TrialResult:
     conditions : condition name → :class:`ConditionResult`.
     synthetic : True for generated movements (never mistake them for lab data).
     model : the subject's model.
+    methods : how the motion was made (joint centres, filter, ...: ``ModelKinematics.methods``),
+        written to the STO headers as ``hkf_<key>=...``.
     """
 
     name: str
@@ -62,6 +64,7 @@ class TrialResult:
     conditions: dict
     synthetic: bool
     model: HkfModel
+    methods: dict = field(default_factory=dict)
 
 
 def analyse_trial(
@@ -77,6 +80,7 @@ def analyse_trial(
     posture: str | None = None,
     phases: Phases | None = None,
     synthetic: bool = False,
+    methods: dict | None = None,
     specific_tension_n_per_cm2: float = 30.0,
     **optimization_options,
 ) -> TrialResult:
@@ -87,6 +91,7 @@ def analyse_trial(
     wrenches : external loads on the subject (ground, knee–floor), lab frame.
     contact_pairs : intersegmental pairs (thigh–calf, heel–gluteal); empty gives
         only the "no_contact" condition.
+    methods : how the motion was made (``ModelKinematics.methods``), kept for the outputs.
     specific_tension_n_per_cm2, optimization_options : passed to
         :func:`~hkf.muscle_forces.static_optimization`.
     """
@@ -106,7 +111,7 @@ def analyse_trial(
         if bad.size:
             log.warning("%s (%s): %d of %d frames need reserve actuators (muscles too weak at σ = %g N/cm²)",
                         name, condition, bad.size, len(q), specific_tension_n_per_cm2)
-    return TrialResult(name, posture, np.asarray(time_s), q, phases, conditions, synthetic, model)
+    return TrialResult(name, posture, np.asarray(time_s), q, phases, conditions, synthetic, model, dict(methods or {}))
 
 
 @dataclass
@@ -211,10 +216,12 @@ def _series(result: TrialResult, c: ConditionResult) -> TimeSeries:
         units.append("N·m")
     cols.append(c.muscles.solution.feasible.astype(float))
     labels.append("feasible")
-    units.append("")
+    units.append("1")
     rate = 1.0 / float(np.median(np.diff(result.time_s))) if len(result.time_s) > 1 else 0.0
+    header = {f"hkf_{key}": value for key, value in result.methods.items()}
+    header["hkf_specific_tension_n_per_cm2"] = f"{c.muscles.specific_tension_n_per_cm2:g}"
     return TimeSeries(time=result.time_s, labels=tuple(labels), data=np.column_stack(cols), rate=rate,
-                      units=tuple(units), in_degrees=True, name=f"{result.name}_{c.condition}",
+                      units=tuple(units), in_degrees=True, header=header, name=f"{result.name}_{c.condition}",
                       source="hkf (SYNTHETIC input)" if result.synthetic else "hkf")
 
 

@@ -1,5 +1,6 @@
 """Readers and writers of hkf.io: TRC, MOT/STO, CSV, C3D."""
 
+import dataclasses
 from pathlib import Path
 
 import ezc3d
@@ -68,6 +69,13 @@ def test_sto_round_trip_and_flag(tmp_path):
     np.testing.assert_allclose(back.rate, 20.0)
     with pytest.raises(ValueError, match="state in_degrees"):
         io.write_mot(tmp_path / "d.mot", io.TimeSeries(series.time, series.labels, series.data, 20.0, ("", "")))
+    # provenance travels as key=value header lines
+    noted = dataclasses.replace(series, header={"hkf_hip_centre": "Harrington et al. 2007 (PW 262 mm)", "nRows": "9"})
+    back = io.read_sto(io.write_sto(tmp_path / "e.sto", noted))
+    assert back.header["hkf_hip_centre"] == "Harrington et al. 2007 (PW 262 mm)" and back.header["nRows"] == "5"
+    for bad in ({"hip centre": "x"}, {"note": "two\nlines"}):
+        with pytest.raises(ValueError, match="one key=value line"):
+            io.write_sto(tmp_path / "f.sto", dataclasses.replace(series, header=bad))
 
 
 def test_mot_errors_name_line_and_column(tmp_path):

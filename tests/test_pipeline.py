@@ -7,6 +7,7 @@ import pytest
 
 from hkf.cli import main
 from hkf.demo import run_demo
+from hkf.io import read_sto
 from hkf.model import build_model
 from hkf.movements import synthetic_movement
 from hkf.study import analyse_trial, summarise
@@ -91,8 +92,11 @@ def _walk_trial(tmp_path, **changes):
 def test_hkf_id_on_the_walking_trial(tmp_path, capsys):
     trial = _walk_trial(tmp_path)
     assert main(["id", str(trial), "-o", str(tmp_path / "out")]) == 0
-    sto = (tmp_path / "out" / "walk_no_contact_id.sto").read_text().splitlines()
-    assert sto[0] == "walk_no_contact_id" and "knee_flexion_generalized" in sto[6]
+    sto = read_sto(tmp_path / "out" / "walk_no_contact_id.sto")
+    assert sto.name == "walk_no_contact_id" and "knee_flexion_generalized" in sto.labels
+    # the joint-centre methods are recorded in the output
+    assert sto.header["hkf_hip_centre"].startswith("Harrington et al. 2007")
+    assert sto.header["hkf_knee_centre"].startswith("epicondyle midpoint")
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
