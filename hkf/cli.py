@@ -135,7 +135,8 @@ def cmd_run(args) -> int:
     print(f"wrote {write_summary(rows, out / f'{trial.name}_summary.csv')}")
     for r in rows:
         print(f"  {r.condition:10s} peak ext. knee flexion {r.peak_external_knee_flexion_bwht:6.2f} %BW·HT  "
-              f"COMP {r.comp_bw:5.2f}  AP {r.ap_bw:+5.2f}  ML {r.ml_bw:+5.2f} BW  "
+              f"{r.averaged_over} mean COMP {r.comp_bw:5.2f}  AP {r.ap_bw:+5.2f}  ML {r.ml_bw:+5.2f} BW  "
+              f"peak COMP {r.peak_comp_bw:5.2f} BW  "
               f"infeasible {r.infeasible_frames}/{r.frames}")
     return 0
 

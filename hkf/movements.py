@@ -145,7 +145,7 @@ class Phases:
 
 
 def detect_phases(knee_flexion_rad, rate_hz: float, *, moving_deg_s: float = 10.0, rest_deg_s: float = 2.0,
-                  plateau_deg: float = 5.0) -> Phases:
+                  plateau_deg: float = 5.0, min_static_s: float = 0.25) -> Phases:
     """Descent, static and ascent from the knee flexion angle and its rate.
 
     1. Static core: the contiguous frames around the maximal flexion that are
@@ -165,6 +165,13 @@ def detect_phases(knee_flexion_rad, rate_hz: float, *, moving_deg_s: float = 10.
         suit 6 Hz-filtered lab data and synthetic trials). A boundary lands
         where the rate crosses ``rest_deg_s``: for a minimum-jerk 2 s movement
         of 60-150° that is within 0.1 s of its true start or end.
+    min_static_s : shortest static phase accepted, s; a shorter "plateau"
+        (e.g. the swing-phase peak of walking) is no static phase.
+
+    Raises
+    ------
+    ValueError
+        No static plateau (still moving at maximal flexion, or held less than ``min_static_s``).
     """
     theta = np.degrees(np.asarray(knee_flexion_rad, float))
     if theta.ndim != 1 or len(theta) < 3 or not np.all(np.isfinite(theta)):
@@ -193,6 +200,10 @@ def detect_phases(knee_flexion_rad, rate_hz: float, *, moving_deg_s: float = 10.
     ascent_end = static_last + 1
     while ascent_end < len(theta) and rate[ascent_end] < -rest_deg_s:
         ascent_end += 1
+    held = (static_last + 1 - static_start) / rate_hz
+    if held < min_static_s:
+        raise ValueError(f"no static plateau: the maximal flexion ({theta[peak]:.0f}°) is held {held:.2f} s, "
+                         f"less than {min_static_s:g} s")
     if descent_start == static_start:
         log.warning("detect_phases: no descent before the plateau (trial starts in it)")
     return Phases(descent_start, static_start, static_last + 1, ascent_end, len(theta))

@@ -119,9 +119,11 @@ class ConditionSummary:
     """Table 6-1 / 6-2 style numbers of one condition of one trial.
 
     Peak external knee moments are in %BW·HT (external = −internal, thesis
-    convention: + flexion); tibial forces are static-phase means in BW (the
-    whole trial when no phases are known). ``infeasible_frames`` counts frames
-    whose reserves exceed the threshold.
+    convention: + flexion); ``comp_bw``, ``ap_bw`` and ``ml_bw`` are
+    static-phase means in BW as in Table 6-2 (the whole trial when no phases
+    are known, ``averaged_over`` says which); ``peak_comp_bw`` is the largest
+    compression of the trial. ``infeasible_frames`` counts frames whose
+    reserves exceed the threshold.
     """
 
     trial: str
@@ -133,6 +135,8 @@ class ConditionSummary:
     comp_bw: float
     ap_bw: float
     ml_bw: float
+    averaged_over: str
+    peak_comp_bw: float
     infeasible_frames: int
     frames: int
 
@@ -159,6 +163,8 @@ def summarise(result: TrialResult) -> list[ConditionSummary]:
             comp_bw=float(c.tibial.compression_bw[mask].mean()),
             ap_bw=float(c.tibial.ap_shear_bw[mask].mean()),
             ml_bw=float(c.tibial.ml_shear_bw[mask].mean()),
+            averaged_over="static phase" if result.phases is not None else "whole trial",
+            peak_comp_bw=float(c.tibial.compression_bw.max()),
             infeasible_frames=int((~c.muscles.solution.feasible).sum()),
             frames=len(result.q),
         ))

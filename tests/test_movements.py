@@ -73,6 +73,13 @@ def test_phase_thresholds_are_overridable_and_checked(movements, model):
         detect_phases(np.radians(np.linspace(0, 150, 100)), 100.0)
     with pytest.raises(ValueError, match="rest_deg_s"):
         detect_phases(knee, mv.rate_hz, rest_deg_s=20.0)
+    # a peak passed through, like walking's swing (60° at 1 Hz), is no static phase
+    t = np.arange(0, 2, 1 / 60)
+    with pytest.raises(ValueError, match="held 0.0"):
+        detect_phases(np.radians(30 - 30 * np.cos(2 * np.pi * t)), 60.0)
+    static_s = (default.ascent_start - default.static_start) / mv.rate_hz
+    with pytest.raises(ValueError, match="less than"):
+        detect_phases(knee, mv.rate_hz, min_static_s=static_s + 0.1)
     with pytest.raises(ValueError, match="unknown phase"):
         default.mask("hold")
 
