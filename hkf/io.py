@@ -10,7 +10,7 @@ names the source's vertical axis (``up_axis="z"``). Malformed input raises
 Formats
 -------
 TRC
-    OpenSim marker file: a 5-line header (``Units`` in mm, cm or m, ``DataRate``),
+    OpenSim marker file (read and written): a 5-line header (``Units`` in mm, cm or m, ``DataRate``),
     then ``Frame#``, ``Time`` and X/Y/Z per marker, tab separated; empty fields
     are missing samples (NaN).
 MOT / STO
@@ -51,6 +51,7 @@ __all__ = [
     "UNIT_SCALE",
     "lab_rotation",
     "read_trc",
+    "write_trc",
     "read_mot",
     "read_sto",
     "read_c3d",
@@ -361,6 +362,36 @@ def read_trc(path: str | Path, *, up_axis: str = "y") -> MarkerData:
     data = table[:, 2:].reshape(len(rows), len(labels), 3) * LENGTH_SCALE[unit]
     data = data @ lab_rotation(up_axis).T
     return MarkerData(table[:, 1], labels, data, rate, "m", str(path), unit)
+
+
+def write_trc(path: str | Path, markers: MarkerData, *, units: str = "mm") -> Path:
+    """Write markers as an OpenSim TRC file (Y up, as hkf holds them), readable by :func:`read_trc`.
+
+    Parameters
+    ----------
+    path : path-like
+    markers : MarkerData
+        Positions in m; NaN samples are written as empty fields (gaps).
+    units : {"mm", "cm", "m"}
+        Length unit of the file.
+    """
+    path = Path(path)
+    if units not in LENGTH_SCALE:
+        raise ValueError(f"{path}: units must be one of {sorted(LENGTH_SCALE)}, got {units!r}")
+    n_frames, n_markers = markers.data.shape[:2]
+    lines = [
+        f"PathFileType\t4\t(X/Y/Z)\t{path.name}",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+        f"{markers.rate:g}\t{markers.rate:g}\t{n_frames}\t{n_markers}\t{units}\t{markers.rate:g}\t1\t{n_frames}",
+        "\t".join(["Frame#", "Time"] + [f"{lab}\t\t" for lab in markers.labels]).rstrip("\t"),
+        "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(n_markers)),
+    ]
+    values = markers.data.reshape(n_frames, -1) / LENGTH_SCALE[units]
+    for k in range(n_frames):
+        fields = ["" if np.isnan(x) else f"{x:.10g}" for x in values[k]]
+        lines.append("\t".join([str(k + 1), f"{markers.time[k]:.10g}"] + fields))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
 
 
 # ------------------------------------------------------------------- MOT / STO

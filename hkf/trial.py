@@ -10,12 +10,14 @@ A trial file (paths relative to it)::
                                  # static calibration (Calibration.subject)
 
     [markers]
-    static = "subject01_static.trc"
+    static = "subject01_static.trc"   # TRC, or C3D (markers only; up_axis applies)
     dynamic = "subject01_walk1.trc"
     markerset = "gait2354"       # shipped name or a TOML path
     up_axis = "y"                # vertical axis of the files; converted to Y up
-    hip = "harrington2007"       # or "bell1990", or { osim = "subject01_scaled.osim" }
-                                 # (the hip centre of an OpenSim model scaled to the static)
+    hip = "harrington2007"       # or "bell1990", { functional = "hip_star_arc.trc" } (SCoRE),
+                                 # or { osim = "subject01_scaled.osim" } (the hip centre of
+                                 # an OpenSim model scaled to the static trial)
+    knee = "epicondyles"         # or { functional = "knee_flexion.trc" } (SCoRE)
 
     [[force_plates]]             # OpenSim .mot or CSV columns, or a C3D platform
     file = "subject01_walk1_grf.mot"
@@ -54,10 +56,10 @@ import numpy as np
 
 from .contact import MeasuredContact, check_posture, normative_contact, resample_contact
 from .dynamics import ForcePlate
-from .io import read_c3d, read_csv, read_mot, read_trc
+from .io import MarkerData, read_c3d, read_csv, read_mot, read_trc
 from .kinematics import (
-    Calibration, ModelKinematics, butterworth, calibrate, load_markerset, model_kinematics, osim_hip_centre,
-    segment_poses,
+    Calibration, ModelKinematics, butterworth, calibrate, functional_joint_centre, load_markerset, model_kinematics,
+    osim_hip_centre, segment_poses,
 )
 from .model import HkfModel, build_model
 from .urdf_gen.subject import Subject
@@ -196,6 +198,31 @@ def _plate(table: dict, base: Path, where: str, time: np.ndarray, up_axis: str, 
     )
 
 
+def _markers(path: Path, up_axis: str) -> MarkerData:
+    """Markers of a TRC or C3D file (by suffix), in m, Y up."""
+    return read_c3d(path, up_axis=up_axis).markers if path.suffix.lower() == ".c3d" else read_trc(path, up_axis=up_axis)
+
+
+def _joint_centre(markers: dict, joint: str, static: MarkerData, markerset, base: Path, where: str):
+    """``hip`` / ``knee`` of ``[markers]``: a method name, or a table naming a functional trial or an OpenSim model."""
+    default = "harrington2007" if joint == "hip" else "epicondyles"
+    spec = markers.get(joint, default)
+    if isinstance(spec, str):
+        return spec
+    where = f"{where} [markers] {joint}"
+    tables = {"functional": "a functional trial for SCoRE", "osim": "an OpenSim model scaled to the static trial"}
+    if joint == "knee":
+        tables.pop("osim")  # OpenSim knees translate with flexion: no fixed centre to take
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in tables:
+        options = ", ".join(f'{{ {k} = "FILE" }} ({v})' for k, v in tables.items())
+        raise TrialError(f"{where}: expected a method name or one of {options}; got {spec!r}")
+    kind, file = next(iter(spec.items()))
+    file = _path(base, file, f"{where} {kind}")
+    if kind == "osim":
+        return osim_hip_centre(file, static, markerset)
+    return functional_joint_centre(_markers(file, markers.get("up_axis", "y")), static, markerset, joint)
+
+
 def load_trial(path: str | Path) -> TrialInputs:
     """Read a trial TOML and everything it names; errors name the file and key."""
     path = Path(path).resolve()
@@ -203,17 +230,14 @@ def load_trial(path: str | Path) -> TrialInputs:
     base, where = path.parent, str(path)
     markers = _require(doc, "markers", where)
     up = markers.get("up_axis", "y")
-    static = read_trc(_path(base, _require(markers, "static", f"{where} [markers]"), f"{where} [markers] static"), up_axis=up)
-    dynamic = read_trc(_path(base, _require(markers, "dynamic", f"{where} [markers]"), f"{where} [markers] dynamic"), up_axis=up)
+    static = _markers(_path(base, _require(markers, "static", f"{where} [markers]"), f"{where} [markers] static"), up)
+    dynamic = _markers(_path(base, _require(markers, "dynamic", f"{where} [markers]"), f"{where} [markers] dynamic"), up)
     if abs(static.rate - dynamic.rate) > 1e-6 * dynamic.rate:
         log.info("static %.6g Hz and dynamic %.6g Hz differ (only the static mean is used)", static.rate, dynamic.rate)
     markerset = load_markerset(markers.get("markerset", "gait2354"))
-    hip = markers.get("hip", "harrington2007")
-    if isinstance(hip, dict):
-        if set(hip) != {"osim"}:
-            raise TrialError(f"{where} [markers] hip: a table must be {{ osim = \"MODEL.osim\" }}, got {hip}")
-        hip = osim_hip_centre(_path(base, hip["osim"], f"{where} [markers] hip osim"), static, markerset)
-    cal = calibrate(static, markerset, hip=hip)
+    hip = _joint_centre(markers, "hip", static, markerset, base, where)
+    knee = _joint_centre(markers, "knee", static, markerset, base, where)
+    cal = calibrate(static, markerset, hip=hip, knee=knee)
     model = build_model(_subject(doc, base, where, cal))
     options = doc.get("options", {})
     cutoff = float(options.get("cutoff_hz", 6.0))

@@ -43,6 +43,20 @@ def test_trc_units_missing_samples_and_axes(tmp_path):
     np.testing.assert_allclose(np.linalg.det(io.lab_rotation("z")), 1.0)
 
 
+def test_trc_write_read_round_trip_keeps_gaps(tmp_path):
+    rng = np.random.default_rng(1)
+    data = rng.uniform(-1, 2, (6, 3, 3))
+    data[2, 1] = np.nan
+    m = io.MarkerData(np.arange(6) / 120.0, ("R.ASIS", "L ASIS", "V_Sacral"), data, 120.0, "m", "synthetic", "m")
+    for units in ("mm", "m"):
+        back = io.read_trc(io.write_trc(tmp_path / f"r_{units}.trc", m, units=units))
+        assert back.labels == m.labels and back.rate == 120.0 and back.source_units == units
+        np.testing.assert_allclose(back.time, m.time, atol=1e-12)
+        np.testing.assert_allclose(back.data, data, atol=1e-12, equal_nan=True)
+    with pytest.raises(ValueError, match="units"):
+        io.write_trc(tmp_path / "x.trc", m, units="in")
+
+
 def test_trc_errors_name_file_and_column(tmp_path):
     with pytest.raises(io.LabFileError, match=r"Units 'inch'"):
         io.read_trc(write(tmp_path, "u.trc", TRC.format(units="inch")))

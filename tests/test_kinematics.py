@@ -468,3 +468,71 @@ def test_marker_set_files(tmp_path):
         K.load_markerset(bad)
     with pytest.raises(FileNotFoundError, match="shipped"):
         K.load_markerset("nonexistent")
+
+
+def _write_c3d_markers(path, markers):
+    """Markers only, mm, in the file's own (here Y-up) frame."""
+    import ezc3d
+
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [markers.rate]
+    c["parameters"]["POINT"]["LABELS"]["value"] = markers.labels
+    c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    points = np.ones((4, len(markers.labels), len(markers.time)))
+    points[:3] = 1e3 * markers.data.transpose(2, 1, 0)
+    c["data"]["points"] = points
+    c.write(str(path))
+    return path
+
+
+def test_trial_file_with_functional_hip_and_knee_trials(tmp_path):
+    """[markers] hip/knee = { functional = ... }: SCoRE on star-arc and knee trials named in the
+    trial TOML (TRC and C3D files), a model from the calibration, and the motion recovered."""
+    from hkf.cli import main
+    from hkf.trial import load_trial
+
+    design = design_model(HJC, KJC, AJC)
+    static, dynamic, q_true = static_and_dynamic(design, BODY_MARKERS, n=120)
+    clusters = [lab for body in BODY_MARKERS.values() for lab in body if lab not in STATIC_ONLY]
+
+    def functional(joint_angles):
+        q = np.tile(static_configuration(design), (len(joint_angles["t"]), 1))
+        for name, values in joint_angles.items():
+            if name != "t":
+                q[:, 7 + K.JOINT_NAMES.index(name)] = values
+        q[:, 7 + K.JOINT_NAMES.index("knee_anterior")] = 0.0  # a fixed centre for SCoRE to find
+        return markers_on_model(design, q, clusters, markers=BODY_MARKERS)
+
+    t = np.arange(400) / RATE
+    hip = functional({"t": t, "hip_flexion": 0.5 * np.sin(2 * np.pi * 0.5 * t),
+                      "hip_adduction": 0.3 * np.cos(2 * np.pi * 0.5 * t), "hip_rotation": 0.2 * np.sin(2 * np.pi * t)})
+    knee = functional({"t": t, "knee_flexion": 0.8 + 0.7 * np.sin(2 * np.pi * 0.5 * t),
+                       "knee_adduction": 0.1 * np.sin(2 * np.pi * 0.75 * t),
+                       "knee_rotation": 0.25 * np.cos(2 * np.pi * 0.5 * t)})
+    for name, m in (("static.trc", static), ("hip.trc", hip)):
+        io.write_trc(tmp_path / name, m)
+    _write_c3d_markers(tmp_path / "dynamic.c3d", dynamic)
+    _write_c3d_markers(tmp_path / "knee.c3d", knee)
+    (tmp_path / "trial.toml").write_text(
+        'name = "functional"\n[subject]\nsex = "female"\nheight_m = 1.70\nmass_kg = 62.0\n'
+        'geometry_from_static = true\n[markers]\nstatic = "static.trc"\ndynamic = "dynamic.c3d"\n'
+        'markerset = "generic_cluster"\nhip = { functional = "hip.trc" }\nknee = { functional = "knee.c3d" }\n'
+        '[options]\ncutoff_hz = 40.0\n')
+    trial = load_trial(tmp_path / "trial.toml")
+    methods = trial.kinematics.methods
+    assert methods["hip_centre"].startswith("SCoRE") and "hip.trc" in methods["hip_centre"]
+    assert methods["knee_centre"].startswith("SCoRE") and "knee.c3d" in methods["knee_centre"]
+    pm = trial.model.pin_model
+    # SCoRE runs on 6 Hz-filtered functional markers (its default), which bends a 1 Hz rigid
+    # motion by tens of µm: 0.1 mm
+    for joint, expected in (("hip_flexion", HJC), ("knee_flexion", KJC), ("ankle_tx", AJC)):
+        np.testing.assert_allclose(pm.jointPlacements[pm.getJointId(joint)].translation, expected, atol=1e-4)
+    # 40 Hz low-pass of a <1.2 Hz motion sampled at 100 Hz: the coordinates come back within
+    # 0.5 mrad and 0.1 mm (measured 0.24 mrad, 0.03 mm)
+    q, rotations = trial.kinematics.q[10:-10, 7:], [i for i, n in enumerate(K.JOINT_NAMES) if n in K.ROTATION_NAMES]
+    translations = [i for i in range(13) if i not in rotations]
+    np.testing.assert_allclose(q[:, rotations], q_true[10:-10, 7:][:, rotations], atol=5e-4)
+    np.testing.assert_allclose(q[:, translations], q_true[10:-10, 7:][:, translations], atol=1e-4)
+    assert main(["id", str(tmp_path / "trial.toml"), "-o", str(tmp_path / "out")]) == 0
+    header = io.read_sto(tmp_path / "out" / "functional_no_contact_id.sto").header
+    assert header["hkf_hip_centre"] == methods["hip_centre"]
