@@ -27,10 +27,11 @@ import numpy as np
 from hkf.contact import normative_contact
 from hkf.dynamics import inverse_dynamics
 from hkf.io import read_trc
-from hkf.kinematics import kinematics_from_markers
+from hkf.kinematics import calibrate, load_markerset, model_kinematics, segment_poses
 from hkf.model import build_model
 from hkf.study import analyse_trial
 from hkf.trial import _plate
+from hkf.urdf_gen.subject import Subject
 
 logging.disable(logging.WARNING)
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim_gait2354_subject01"
@@ -49,9 +50,11 @@ def main(argv=None):
         return 1
     static = read_trc(data / "subject01_static.trc")
     walk = tiled(read_trc(data / "subject01_walk1.trc"), 10)
-    model = build_model(sex="male", height_m=1.80, mass_kg=72.6)
     t0 = time.perf_counter()
-    kin = kinematics_from_markers(static, walk, "gait2354", model)
+    markerset = load_markerset("gait2354")
+    cal = calibrate(static, markerset)  # as hkf run with geometry_from_static = true
+    model = build_model(cal.subject(Subject(sex="male", height_m=1.80, mass_kg=72.6)))
+    kin = model_kinematics(segment_poses(walk, cal), model)
     t1 = time.perf_counter()
     grf = {"file": str(data / "subject01_walk1_grf.mot"), "body": "foot",
            "force": ["ground_force_vx", "ground_force_vy", "ground_force_vz"],
@@ -69,7 +72,7 @@ def main(argv=None):
     t4 = time.perf_counter()
     n = len(kin.q)
     print(f"frames: {n}")
-    print(f"markers → q, v, a:                {t1 - t0:6.2f} s")
+    print(f"markers → model, q, v, a:         {t1 - t0:6.2f} s")
     print(f"both conditions (ID, SO, tibial): {t3 - t2:6.2f} s")
     print(f"total markers → tibial forces:    {t3 - t0:6.2f} s   (target < 10 s)")
     print(f"baseline: inverse dynamics alone  {t4 - t3:6.2f} s; thesis (fmincon + MultiStart) ~5400 s")
