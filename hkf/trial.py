@@ -6,8 +6,10 @@ A trial file (paths relative to it)::
 
     [subject]                    # a subject TOML, or the fields inline
     file = "subject01.toml"      # sex, height_m, mass_kg, [anthropometrics] ...
-    geometry_from_static = true  # thigh, shank, pelvis width and hip centre from the
-                                 # static calibration (Calibration.subject)
+    geometry_from_static = true  # default: thigh, shank, pelvis width and hip centre from
+                                 # the static calibration (Calibration.subject), so the
+                                 # model's joints sit at the measured centres; false keeps
+                                 # the subject's own (or de Leva's) proportions
 
     [markers]
     static = "subject01_static.trc"   # TRC, or C3D (markers only; up_axis applies)
@@ -132,7 +134,7 @@ def read_trial_file(path: str | Path) -> dict:
 
 def _subject(doc: dict, base: Path, where: str, calibration: Calibration) -> Subject:
     table = dict(_require(doc, "subject", where))
-    use_static = table.pop("geometry_from_static", False)
+    use_static = table.pop("geometry_from_static", None)
     if "file" in table:
         subject = Subject.from_toml(_path(base, table.pop("file"), f"{where} [subject] file"))
         if table:
@@ -142,6 +144,10 @@ def _subject(doc: dict, base: Path, where: str, calibration: Calibration) -> Sub
             subject = Subject(**table)
         except TypeError as exc:
             raise TrialError(f"{where}: [subject]: {exc}") from None
+    if use_static is None:  # default: on, unless the subject is scaled by its own landmarks
+        use_static = not subject.landmarks
+        if not use_static:
+            log.info("%s: subject scaled by its landmarks; the static calibration's geometry is not used", where)
     if not use_static:
         return subject
     try:

@@ -7,7 +7,7 @@ import pytest
 
 from hkf.cli import main
 from hkf.demo import run_demo
-from hkf.io import read_sto
+from hkf.io import read_sto, read_trc
 from hkf.model import build_model
 from hkf.movements import synthetic_movement
 from hkf.study import analyse_trial, summarise
@@ -97,6 +97,28 @@ def test_hkf_id_on_the_walking_trial(tmp_path, capsys):
     # the joint-centre methods are recorded in the output
     assert sto.header["hkf_hip_centre"].startswith("Harrington et al. 2007")
     assert sto.header["hkf_knee_centre"].startswith("epicondyle midpoint")
+
+
+@pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
+def test_trial_model_takes_the_static_calibration_by_default(tmp_path):
+    from hkf.kinematics import calibrate, load_markerset
+    from hkf.trial import load_trial
+
+    cal = calibrate(read_trc(DATA / "subject01_static.trc"), load_markerset("gait2354"))
+    plain = 'sex = "male"\nheight_m = 1.80\nmass_kg = 72.6'
+
+    def hip_and_thigh(subject):
+        model = load_trial(_walk_trial(tmp_path, subject=subject)).model
+        pm = model.pin_model
+        return (pm.jointPlacements[pm.getJointId("hip_flexion")].translation,
+                -pm.jointPlacements[pm.getJointId("knee_flexion")].translation[1])
+
+    hip, thigh = hip_and_thigh(plain)  # default: geometry_from_static = true
+    np.testing.assert_allclose(hip, cal.joint_offsets["hip"], atol=1e-15)
+    assert thigh == pytest.approx(cal.lengths["femur"], abs=1e-12)
+    hip, thigh = hip_and_thigh(plain + "\ngeometry_from_static = false")
+    assert np.linalg.norm(hip - cal.joint_offsets["hip"]) > 0.02  # the scaled donor's, 25 mm away
+    assert thigh != pytest.approx(cal.lengths["femur"], abs=1e-3)
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
