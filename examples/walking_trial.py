@@ -4,8 +4,9 @@ Usage: python examples/walking_trial.py PATH/TO/opensim_gait2354_subject01 [--ou
 
 Writes a trial TOML next to the outputs (the data folder is only read), runs
 markers → kinematics → inverse dynamics → static optimization → tibial force
-on a model built from the static calibration, and compares the stance-phase
-hip and knee flexion moments with the peer's OpenSim ID. ``--hip osim`` takes
+on a model built from the static calibration, and compares knee and hip
+flexion with the peer's OpenSim IK and the stance-phase hip and knee flexion
+moments with its ID. ``--hip osim`` takes
 the hip centre of the peer's scaled model instead of the Harrington regression.
 """
 
@@ -62,7 +63,16 @@ def main(argv=None):
     peer = read_mot(data / "opensim_inverse_dynamics.sto")
     t = trial.kinematics.time
     inside = (t >= peer.time[0]) & (t <= peer.time[-1]) & trial.plates[0].loaded
-    print(f"stance moments vs OpenSim (markers → hkf kinematics, {trial.kinematics.methods['hip_centre']}):")
+    ik = read_mot(data / "subject01_walk1_ik.mot")
+    named = trial.kinematics.coordinates(degrees=True)
+    window = (t > 0.4 - 1e-6) & (t < 1.6 + 1e-6)
+    knee_diff = named["knee_flexion"][window] + np.interp(t[window], ik.time, ik.column("knee_angle_r"))
+    hip_ours, hip_ik = named["hip_flexion"][window], np.interp(t[window], ik.time, ik.column("hip_flexion_r"))
+    print(f"angles vs OpenSim IK, 0.4-1.6 s ({trial.kinematics.methods['hip_centre']}):")
+    print(f"  knee flexion: RMS {np.sqrt(np.mean(knee_diff ** 2)):.1f}°, mean offset {knee_diff.mean():+.1f}°")
+    print(f"  hip flexion: R² {np.corrcoef(hip_ours, hip_ik)[0, 1] ** 2:.3f}, "
+          f"mean offset {np.mean(hip_ours - hip_ik):+.1f}° (pelvis frames differ)")
+    print("stance moments vs OpenSim ID:")
     for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1),
                                ("knee_flexion", "knee_angle_r_moment", -1)):  # knee_angle_r: + in extension
         x = sign * loads.coordinate(ours)[inside] / 72.6
