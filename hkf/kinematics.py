@@ -12,10 +12,12 @@ Pipeline, one plain function per step, vectorised over frames:
    (calibrated anatomical systems technique). Joint centres: SCoRE (Eq 5.1,
    :func:`functional_joint_centre`) or, without a functional trial, the
    Harrington et al. (2007) hip regression and the epicondyle midpoint for the
-   knee. The method used is recorded.
+   knee; or the hip centre of a scaled OpenSim model (:func:`osim_hip_centre`).
+   The method used is recorded. :meth:`Calibration.subject` gives the subject
+   model the calibrated lengths and hip centre.
 4. :func:`segment_poses` -- dynamic trial: least-squares rigid fit of each
    cluster (:func:`rigid_fit`), landmarks reconstructed from it, segment frames
-   of Appendix F with the origins of SPEC §1.
+   of Appendix F with the origins of SPEC §1 (:mod:`hkf.frames`).
 5. :func:`model_coordinates` -- Z-X-Y Cardan angles (Eq 5.9), knee rollback
    law, ankle translations and the pelvis free-flyer pose: q of shape (F, 20).
 6. :func:`tangent_derivatives` -- v and a (F, 19) by central differences in
@@ -55,6 +57,10 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import butter, filtfilt
 from scipy.spatial.transform import Rotation
 
+# Appendix F frames and Cardan angles live in hkf.frames (shared with hkf.urdf_gen); re-exported here.
+from hkf.frames import (
+    MarkerError, Pose, cardan_zxy, femur_frame, foot_frame, frame_runs, pelvis_frame, tibia_frame,
+)
 from hkf.io import MarkerData, TimeSeries, read_osim
 # JOINT_NAMES: the 13 joints after the free-flyer, q[7:20] / v[6:19] order (docs/design.md);
 # KNEE_ANTERIOR_PER_RAD: rollback law knee_anterior = 0.03 m · θ/π (SPEC §2).
@@ -139,42 +145,11 @@ _PLAUSIBLE = {
 }
 
 
-class MarkerError(ValueError):
-    """Missing markers, unfillable gaps, implausible lengths or deformed clusters.
-
-    The message names the markers, the frames and the file.
-    """
-
-
 class MarkerSetError(ValueError):
     """A marker set is malformed or lacks a landmark that the chosen method needs."""
 
 
 # ------------------------------------------------------------------ helpers
-
-
-def _unit(v: np.ndarray, what: str) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    if np.any(n < 1e-9):
-        frames = np.flatnonzero(np.ravel(n) < 1e-9)
-        raise MarkerError(f"{what}: zero-length axis at frames {_frame_runs(frames)}")
-    return v / n
-
-
-def _frame_runs(frames: np.ndarray, time: np.ndarray | None = None) -> str:
-    """Frame indices (0-based) as 'a–b, c' with times when given."""
-    frames = np.asarray(frames, dtype=int)
-    if frames.size == 0:
-        return "none"
-    breaks = np.flatnonzero(np.diff(frames) > 1)
-    starts, stops = np.r_[frames[0], frames[breaks + 1]], np.r_[frames[breaks], frames[-1]]
-    parts = []
-    for a, b in zip(starts, stops):
-        text = f"{a}" if a == b else f"{a}–{b}"
-        if time is not None:
-            text += f" (t = {time[a]:.3f} s)" if a == b else f" (t = {time[a]:.3f}–{time[b]:.3f} s)"
-        parts.append(text)
-    return ", ".join(parts)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -364,7 +339,7 @@ def fill_gaps(markers: MarkerData, labels=None, max_gap: int = 10) -> MarkerData
                 bad.append("missing in every frame")
             elif a == 0 or b == n or b - a > max_gap:
                 why = "at the start" if a == 0 else "at the end" if b == n else f"longer than max_gap={max_gap}"
-                bad.append(f"frames {_frame_runs(np.arange(a, b), t)}: {b - a} frames {why}")
+                bad.append(f"frames {frame_runs(np.arange(a, b), t)}: {b - a} frames {why}")
         if bad:
             problems.append(f"{label}: " + "; ".join(bad))
             continue
@@ -429,105 +404,6 @@ def rigid_fit(reference: np.ndarray, measured: np.ndarray) -> RigidFit:
     trans = c_meas - rot @ c_ref
     residual = np.linalg.norm(np.einsum("fij,nj->fni", rot, ref) + trans[:, None, :] - meas, axis=2)
     return RigidFit(rot, trans, np.sqrt(np.mean(residual**2, axis=1)), residual)
-
-
-# ------------------------------------------------------------ segment frames
-
-
-@dataclass(frozen=True)
-class Pose:
-    """Pose of a body frame in the lab over frames.
-
-    Attributes
-    ----------
-    rotation : ndarray, shape (F, 3, 3)
-        lab_R_body: its columns are the body x, y, z axes in lab coordinates.
-    origin : ndarray, shape (F, 3)
-        Body origin in the lab, m.
-    """
-
-    rotation: np.ndarray
-    origin: np.ndarray
-
-    def to_lab(self, local: np.ndarray) -> np.ndarray:
-        """Lab positions (F, 3) of body-fixed points given as (3,) or (F, 3) body coordinates."""
-        return np.einsum("fij,fj->fi", self.rotation, np.broadcast_to(local, self.origin.shape)) + self.origin
-
-    def to_body(self, points: np.ndarray) -> np.ndarray:
-        """Body coordinates (F, 3) of lab points (F, 3)."""
-        return np.einsum("fji,fj->fi", self.rotation, points - self.origin)
-
-
-def _pose(origin: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> Pose:
-    return Pose(np.stack([x, y, z], axis=-1), origin)
-
-
-def pelvis_frame(r_asis: np.ndarray, l_asis: np.ndarray, mid_psis: np.ndarray) -> Pose:
-    """Pelvis frame of Appendix F, origin at mid-ASIS (SPEC §1).
-
-    z from the origin to the right ASIS; y = (mid-PSIS - origin) × z (up);
-    x = y × z (anterior). Inputs (F, 3) in the lab, m.
-    """
-    origin = 0.5 * (r_asis + l_asis)
-    z = _unit(r_asis - origin, "pelvis z (ASIS)")
-    y = _unit(np.cross(mid_psis - origin, z), "pelvis y (PSIS)")
-    return _pose(origin, np.cross(y, z), y, z)
-
-
-def femur_frame(hjc: np.ndarray, kjc: np.ndarray, lateral: np.ndarray) -> Pose:
-    """Femur (thigh) frame of Appendix F, origin at the HJC (SPEC §1).
-
-    y from the KJC to the HJC; x = y × (lateral - KJC) (anterior for the right
-    leg), ``lateral`` being the greater trochanter as in Appendix F or the
-    lateral epicondyle where the marker set has no trochanter; z = x × y.
-    """
-    y = _unit(hjc - kjc, "femur y (KJC to HJC)")
-    x = _unit(np.cross(y, lateral - kjc), "femur x")
-    return _pose(hjc, x, y, np.cross(x, y))
-
-
-def tibia_frame(kjc: np.ndarray, ajc: np.ndarray, lat_malleolus: np.ndarray) -> Pose:
-    """Tibia (shank) frame of Appendix F, origin at the KJC (SPEC §1).
-
-    y from the AJC (mid-malleoli) to the KJC; x = y × (lateral malleolus - AJC);
-    z = x × y.
-    """
-    y = _unit(kjc - ajc, "tibia y (AJC to KJC)")
-    x = _unit(np.cross(y, lat_malleolus - ajc), "tibia x")
-    return _pose(kjc, x, y, np.cross(x, y))
-
-
-def foot_frame(ajc: np.ndarray, heel: np.ndarray, toe: np.ndarray) -> Pose:
-    """Foot frame of Appendix F relabelled x anterior, y up, z right, origin at the AJC (SPEC §1).
-
-    Appendix F: y_F heel to toe, x_F = y_F × (AJC - heel), z_F = x_F × y_F,
-    origin at the heel. Here x = y_F, y = z_F, z = x_F (a cyclic relabelling,
-    still right-handed) and the origin is the foot's AJC.
-    """
-    x = _unit(toe - heel, "foot x (heel to toe)")
-    z = _unit(np.cross(x, ajc - heel), "foot z")
-    return _pose(ajc, x, np.cross(z, x), z)
-
-
-def cardan_zxy(d: np.ndarray) -> np.ndarray:
-    """Z-X-Y Cardan angles of rotation matrices D = Rz(θz) Rx(θx) Ry(θy) (Eq 5.8-5.9).
-
-    θx = asin(D32), θy = atan2(-D31, D33), θz = atan2(-D12, D22) (1-based
-    indices), singular at θx = ±90°.
-
-    Parameters
-    ----------
-    d : ndarray, shape (..., 3, 3)
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-        (θz, θx, θy) in rad: flexion, adduction, rotation order.
-    """
-    tx = np.arcsin(np.clip(d[..., 2, 1], -1.0, 1.0))
-    ty = np.arctan2(-d[..., 2, 0], d[..., 2, 2])
-    tz = np.arctan2(-d[..., 0, 1], d[..., 1, 1])
-    return np.stack([tz, tx, ty], axis=-1)
 
 
 # ---------------------------------------------------------------- joint centres
@@ -656,7 +532,7 @@ def _cluster_fits(trial: MarkerData, markerset: MarkerSet, refs: dict, segments,
             raise MarkerError(
                 f"{trial.source}: cluster {seg} {labels} departs from its static shape by up to "
                 f"{fit.rms.max() * 1e3:.1f} mm RMS (limit {max_rms * 1e3:.0f} mm) at frames "
-                f"{_frame_runs(bad, trial.time)}; worst marker {worst} (swapped labels, or units "
+                f"{frame_runs(bad, trial.time)}; worst marker {worst} (swapped labels, or units "
                 f"differing from the static trial: {trial.source_units!r} here)"
             )
         fits[seg] = fit
@@ -861,7 +737,7 @@ def _check_length(what: str, a: np.ndarray, b: np.ndarray, names: str, markers: 
     if bad.size:
         raise MarkerError(
             f"{markers.source}: {what} {names} is {np.median(dist[bad]):.4g} m at frames "
-            f"{_frame_runs(bad, markers.time)}, outside the plausible {lo}–{hi} m; the file states units "
+            f"{frame_runs(bad, markers.time)}, outside the plausible {lo}–{hi} m; the file states units "
             f"{markers.source_units!r}: are they right?"
         )
 

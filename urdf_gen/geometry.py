@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..frames import cardan_zxy, femur_frame, foot_frame, pelvis_frame, tibia_frame
+
 BODIES = ("pelvis", "femur", "tibia", "foot")
 SEGMENT_BODY = {1: "foot", 2: "tibia", 3: "patella", 4: "femur", 5: "pelvis"}
 
@@ -16,7 +18,7 @@ SEGMENT_BODY = {1: "foot", 2: "tibia", 3: "patella", 4: "femur", 5: "pelvis"}
 def segment_frames(lm: dict[str, np.ndarray]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Body frames (R, o) of pelvis, femur, tibia and foot from one set of landmarks.
 
-    The frame definitions are those of :mod:`hkf.kinematics` (Appendix F axes,
+    The frame definitions are those of :mod:`hkf.frames` (Appendix F axes,
     SPEC §1 origins, foot relabelled x anterior, y up, z right), applied to a
     single pose.
 
@@ -26,8 +28,6 @@ def segment_frames(lm: dict[str, np.ndarray]) -> dict[str, tuple[np.ndarray, np.
         ASISs and PSISs, hip/knee/ankle joint centres, greater trochanter,
         lateral malleolus, heel and toe.
     """
-    from ..kinematics import femur_frame, foot_frame, pelvis_frame, tibia_frame  # hkf.kinematics imports hkf.model
-
     one = {k: np.asarray(v, float)[None] for k, v in lm.items()}
     mid_psis = 0.5 * (one["right_psis"] + one["left_psis"])
     hjc, kjc, ajc = one["hip_joint_centre"], one["knee_joint_centre"], one["ankle_joint_centre"]
@@ -54,6 +54,4 @@ def from_body(frame: tuple[np.ndarray, np.ndarray], p: np.ndarray) -> np.ndarray
 
 def zxy_angles(R_rel: np.ndarray) -> np.ndarray:
     """Cardan Z-X-Y angles (θz, θx, θy) of R_rel = Rz(θz)·Rx(θx)·Ry(θy) (Eq 5.9)."""
-    from ..kinematics import cardan_zxy
-
     return cardan_zxy(np.asarray(R_rel))
