@@ -92,6 +92,7 @@ __all__ = [
     "bell_hjc",
     "ScoreResult",
     "score",
+    "score_nearest",
     "JointCentre",
     "functional_joint_centre",
     "osim_hip_centre",
@@ -449,6 +450,12 @@ class ScoreResult:
     condition : float
         Condition number of the least-squares matrix (large: centre poorly
         determined along a functional axis, e.g. a pure-flexion knee trial).
+    null_direction : ndarray, shape (6,)
+        Right singular vector of the smallest singular value, (axis in the
+        proximal frame, axis in the distal frame): the direction along which
+        (c_p, c_d) is least determined. For a hinge-like motion its halves are
+        the functional axis in each frame (as in SARA, Ehrig et al. 2007) and
+        any point on that axis fits about as well.
     """
 
     proximal_local: np.ndarray
@@ -456,6 +463,7 @@ class ScoreResult:
     centre: np.ndarray
     residual: np.ndarray
     condition: float
+    null_direction: np.ndarray
 
 
 def score(proximal: Pose, distal: Pose) -> ScoreResult:
@@ -469,14 +477,37 @@ def score(proximal: Pose, distal: Pose) -> ScoreResult:
     rp, rd = proximal.rotation, distal.rotation
     a = np.concatenate([rp, -rd], axis=2).reshape(-1, 6)
     b = (distal.origin - proximal.origin).reshape(-1)
-    sol, _, _, sv = np.linalg.lstsq(a, b, rcond=None)
-    cp, cd = sol[:3], sol[3:]
-    centre_p, centre_d = proximal.to_lab(cp), distal.to_lab(cd)
-    condition = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+    u, sv, vt = np.linalg.svd(a, full_matrices=False)
+    if not sv[-1] > 0:
+        raise ValueError("SCoRE: the segments do not move relative to each other (singular system)")
+    sol = vt.T @ ((u.T @ b) / sv)  # least squares
+    condition = float(sv[0] / sv[-1])
     if condition > 1e3:
         log.warning("SCoRE: condition number %.3g, the centre is poorly determined along the functional axis",
                     condition)
-    return ScoreResult(cp, cd, 0.5 * (centre_p + centre_d), np.linalg.norm(centre_p - centre_d, axis=1), condition)
+    return _score_result(proximal, distal, sol, condition, vt[-1])
+
+
+def _score_result(proximal: Pose, distal: Pose, sol: np.ndarray, condition: float, null: np.ndarray) -> ScoreResult:
+    cp, cd = sol[:3], sol[3:]
+    centre_p, centre_d = proximal.to_lab(cp), distal.to_lab(cd)
+    return ScoreResult(cp, cd, 0.5 * (centre_p + centre_d), np.linalg.norm(centre_p - centre_d, axis=1),
+                       condition, null)
+
+
+def score_nearest(result: ScoreResult, proximal: Pose, distal: Pose, point_proximal: np.ndarray) -> ScoreResult:
+    """Slide a SCoRE solution along its least-determined direction to the point nearest ``point_proximal``.
+
+    (c_p, c_d) + s·n, with n = ``result.null_direction`` and s minimising
+    |c_p + s·n_p − point_proximal|. For a knee flexion trial this places the
+    centre on the functional flexion axis next to, e.g., the epicondyle
+    midpoint, instead of wherever noise puts it along the axis (tens of mm
+    for a pure-flexion trial with 1 mm marker noise).
+    """
+    n = result.null_direction
+    s = float((point_proximal - result.proximal_local) @ n[:3] / (n[:3] @ n[:3]))
+    sol = np.concatenate([result.proximal_local, result.distal_local]) + s * n
+    return _score_result(proximal, distal, sol, result.condition, n)
 
 
 @dataclass(frozen=True)
@@ -558,6 +589,7 @@ def functional_joint_centre(
     cutoff: float | None = 6.0,
     max_gap: int = 10,
     max_cluster_rms: float = 0.03,
+    knee_on_epicondyles: bool = True,
 ) -> JointCentre:
     """Hip or knee centre from a functional trial by SCoRE (Eq 5.1, Ehrig et al. 2006).
 
@@ -581,6 +613,13 @@ def functional_joint_centre(
     max_cluster_rms : float
         Largest RMS cluster deformation accepted, m (default 30 mm: skin-mounted
         markers move a few mm; swapped labels or mixed units move far more).
+    knee_on_epicondyles : bool
+        Knee only (default True): a flexion-extension trial fixes the flexion
+        axis but hardly where along it the centre lies, so the centre is moved
+        along the axis to the point nearest the static epicondyle midpoint
+        (:func:`score_nearest`; the KJC convention of functional-axis methods,
+        e.g. Besier et al. 2003). Needs ``lat_epicondyle`` and
+        ``med_epicondyle`` in the marker set. The shift is recorded.
     """
     if joint not in _JOINT_SEGMENTS:
         raise ValueError(f"joint must be 'hip' or 'knee', got {joint!r}")
@@ -589,9 +628,20 @@ def functional_joint_centre(
     labels = markerset.clusters[prox] + markerset.clusters[dist]
     trial = _prepare(trial, labels, cutoff, max_gap)
     fits = _cluster_fits(trial, markerset, refs, (prox, dist), max_cluster_rms)
-    res = score(*(Pose(fits[s].rotation, fits[s].translation) for s in (prox, dist)))
+    poses = [Pose(fits[s].rotation, fits[s].translation) for s in (prox, dist)]
+    res = score(*poses)
+    method = f"SCoRE (Ehrig et al. 2006, Eq 5.1) on {trial.source}"
+    if joint == "knee" and knee_on_epicondyles:
+        purpose = "the knee centre along the functional axis (knee_on_epicondyles)"
+        names = {name: markerset.require(name, purpose) for name in ("lat_epicondyle", "med_epicondyle")}
+        filled = fill_gaps(static, [lab for labs in names.values() for lab in labs], max_gap)
+        mid = np.mean([_landmark(filled, markerset, name).mean(axis=0) for name in names], axis=0)
+        moved = score_nearest(res, *poses, mid)
+        shift = np.linalg.norm(moved.proximal_local - res.proximal_local)
+        method += f", moved {shift * 1e3:.1f} mm along the functional axis to the point nearest the epicondyle midpoint"
+        res = moved
     rms = float(np.sqrt(np.mean(res.residual**2)))
-    method = f"SCoRE (Ehrig et al. 2006, Eq 5.1) on {trial.source}, RMS residual {rms * 1e3:.1f} mm"
+    method += f", RMS residual {rms * 1e3:.1f} mm"
     log.info("%s centre: %s", joint, method)
     return JointCentre(joint, method, res.proximal_local, res.distal_local, rms)
 

@@ -19,7 +19,8 @@ A trial file (paths relative to it)::
     hip = "harrington2007"       # or "bell1990", { functional = "hip_star_arc.trc" } (SCoRE),
                                  # or { osim = "subject01_scaled.osim" } (the hip centre of
                                  # an OpenSim model scaled to the static trial)
-    knee = "epicondyles"         # or { functional = "knee_flexion.trc" } (SCoRE)
+    knee = "epicondyles"         # or { functional = "knee_flexion.trc" } (SCoRE, moved along
+                                 # its flexion axis to the epicondyle midpoint)
 
     [[force_plates]]             # OpenSim .mot or CSV columns, or a C3D platform
     file = "subject01_walk1_grf.mot"

@@ -1,6 +1,7 @@
 """hkf.kinematics on synthetic data: filters, gaps, rigid fits, SCoRE, frames, round trip to q, v, a."""
 
 import dataclasses
+import importlib.resources
 
 import numpy as np
 import pinocchio as pin
@@ -252,6 +253,39 @@ def test_score_star_arc_recovers_hip_centre_within_1mm():
     assert np.linalg.norm(centre.proximal_local - hjc_lab[0]) < 1e-3
     assert np.linalg.norm(centre.distal_local - hjc_lab[0]) < 1e-3
     assert "SCoRE" in centre.method and centre.rms_residual < 3e-3
+
+
+def test_knee_score_on_a_flexion_trial_is_placed_on_the_axis_at_the_epicondyles(synthetic, tmp_path):
+    """A pure flexion-extension trial (the thesis' knee trial) fixes SCoRE's axis but not
+    where along it the centre is; with 1 mm noise the least-squares point wanders tens of mm."""
+    design, ms, static, _, _ = synthetic
+    rng = np.random.default_rng(11)
+    t = np.arange(600) / RATE
+    q = np.tile(static_configuration(design), (len(t), 1))
+    q[:, 7 + K.JOINT_NAMES.index("knee_flexion")] = np.radians(45) * (1 - np.cos(2 * np.pi * 0.5 * t))
+    clusters = [lab for body in BODY_MARKERS.values() for lab in body if lab not in STATIC_ONLY]
+    trial = markers_on_model(design, q, clusters, markers=BODY_MARKERS)
+    trial = trial.replace_data(trial.data + rng.normal(scale=1e-3, size=trial.data.shape))
+    data = design.createData()
+    pin.forwardKinematics(design, data, static_configuration(design))
+    true_kjc = data.oMi[design.getJointId("knee_flexion")].translation  # = the epicondyle midpoint here
+
+    loose = K.functional_joint_centre(trial, static, ms, "knee", knee_on_epicondyles=False)
+    assert np.linalg.norm(loose.proximal_local - true_kjc) > 0.02
+    placed = K.functional_joint_centre(trial, static, ms, "knee")
+    assert np.linalg.norm(placed.proximal_local - true_kjc) < 2e-3
+    assert np.linalg.norm(placed.distal_local - true_kjc) < 2e-3
+    assert "along the functional axis" in placed.method
+    # the move is along the axis: the fit barely changes (an axis known to a few tenths of a
+    # degree, followed ~80 mm, parts the two estimates by under 1 mm more)
+    assert placed.rms_residual < loose.rms_residual + 1e-3
+
+    no_epicondyles = tmp_path / "set.toml"
+    text = (importlib.resources.files("hkf.models") / "markersets" / "generic_cluster.toml").read_text()
+    lines = [ln for ln in text.splitlines() if not ln.startswith(("lat_epicondyle", "med_epicondyle"))]
+    no_epicondyles.write_text("\n".join(lines))
+    with pytest.raises(K.MarkerSetError, match="lat_epicondyle"):
+        K.functional_joint_centre(trial, static, K.load_markerset(no_epicondyles), "knee")
 
 
 # --------------------------------------------------------------- round trip
