@@ -127,7 +127,7 @@ def cmd_run(args) -> int:
     sigma = float(trial.options.get("specific_tension_n_per_cm2", 30.0))
     result = analyse_trial(trial.model, trial.name, kin.time, kin.q, kin.v, kin.a, trial.plates, pairs,
                            posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
-                           specific_tension_n_per_cm2=sigma)
+                           specific_tension_n_per_cm2=sigma, progress=lambda m: print("  " + m, flush=True))
     rows = summarise(result)
     out = Path(args.output)
     for path in write_trial(result, out):

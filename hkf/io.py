@@ -169,6 +169,12 @@ class MarkerData:
         """Copy with new positions (same shape), e.g. after filtering."""
         return MarkerData(self.time, self.labels, data, self.rate, self.units, self.source, self.source_units)
 
+    def without_prefix(self, prefix: str) -> MarkerData:
+        """Copy with ``prefix`` removed from the labels that carry it (e.g. Vicon's ``"Subject01:"``);
+        labels without it are kept as they are."""
+        labels = tuple(lab[len(prefix):] if lab.startswith(prefix) else lab for lab in self.labels)
+        return MarkerData(self.time, labels, self.data, self.rate, self.units, self.source, self.source_units)
+
 
 @dataclass(frozen=True)
 class TimeSeries:

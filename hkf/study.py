@@ -82,6 +82,7 @@ def analyse_trial(
     synthetic: bool = False,
     methods: dict | None = None,
     specific_tension_n_per_cm2: float = 30.0,
+    progress=None,
     **optimization_options,
 ) -> TrialResult:
     """Joint loads, muscle forces and tibial contact force without and with contact.
@@ -92,9 +93,15 @@ def analyse_trial(
     contact_pairs : intersegmental pairs (thigh–calf, heel–gluteal); empty gives
         only the "no_contact" condition.
     methods : how the motion was made (``ModelKinematics.methods``), kept for the outputs.
+    progress : optional ``progress(message)`` called before each step (the CLI prints it).
     specific_tension_n_per_cm2, optimization_options : passed to
         :func:`~hkf.muscle_forces.static_optimization`.
     """
+    def step(message: str) -> None:
+        if progress:
+            progress(message)
+
+    step(f"moment arms and knee lines of {model.muscles.n_elements} elements, {len(q)} frames")
     arms = moment_arms(model, q)  # shared: contact changes the loads, not the geometry
     lines = knee_crossing_lines(model, q)
     runs = {"no_contact": list(wrenches)}
@@ -102,6 +109,7 @@ def analyse_trial(
         runs["contact"] = list(wrenches) + list(contact_pairs)
     conditions = {}
     for condition, loads_in in runs.items():
+        step(f"{condition}: inverse dynamics, static optimization, tibial force")
         loads = inverse_dynamics(model, q, v, a, wrenches=loads_in)
         forces = static_optimization(model, q, loads.tau, specific_tension_n_per_cm2=specific_tension_n_per_cm2,
                                      moment_arms_m=arms, **optimization_options)

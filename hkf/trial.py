@@ -16,6 +16,7 @@ A trial file (paths relative to it)::
     dynamic = "subject01_walk1.trc"
     markerset = "gait2354"       # shipped name or a TOML path
     up_axis = "y"                # vertical axis of the files; converted to Y up
+    prefix = "Subject01:"        # optional: removed from the labels (Vicon C3D)
     hip = "harrington2007"       # or "bell1990", { functional = "hip_star_arc.trc" } (SCoRE),
                                  # or { osim = "subject01_scaled.osim" } (the hip centre of
                                  # an OpenSim model scaled to the static trial)
@@ -205,9 +206,16 @@ def _plate(table: dict, base: Path, where: str, time: np.ndarray, up_axis: str, 
     )
 
 
-def _markers(path: Path, up_axis: str) -> MarkerData:
-    """Markers of a TRC or C3D file (by suffix), in m, Y up."""
-    return read_c3d(path, up_axis=up_axis).markers if path.suffix.lower() == ".c3d" else read_trc(path, up_axis=up_axis)
+def _markers(path: Path, markers: dict) -> MarkerData:
+    """Markers of a TRC or C3D file (by suffix), in m, Y up, without the table's label ``prefix``."""
+    up_axis = markers.get("up_axis", "y")
+    data = read_c3d(path, up_axis=up_axis).markers if path.suffix.lower() == ".c3d" else read_trc(path, up_axis=up_axis)
+    prefix = markers.get("prefix")
+    if not prefix:
+        return data
+    if not any(lab.startswith(prefix) for lab in data.labels):
+        log.info("%s: no marker label starts with the prefix %r; labels kept as they are", path, prefix)
+    return data.without_prefix(prefix)
 
 
 def _joint_centre(markers: dict, joint: str, static: MarkerData, markerset, base: Path, where: str):
@@ -227,7 +235,7 @@ def _joint_centre(markers: dict, joint: str, static: MarkerData, markerset, base
     file = _path(base, file, f"{where} {kind}")
     if kind == "osim":
         return osim_hip_centre(file, static, markerset)
-    return functional_joint_centre(_markers(file, markers.get("up_axis", "y")), static, markerset, joint)
+    return functional_joint_centre(_markers(file, markers), static, markerset, joint)
 
 
 def load_trial(path: str | Path) -> TrialInputs:
@@ -237,8 +245,10 @@ def load_trial(path: str | Path) -> TrialInputs:
     base, where = path.parent, str(path)
     markers = _require(doc, "markers", where)
     up = markers.get("up_axis", "y")
-    static = _markers(_path(base, _require(markers, "static", f"{where} [markers]"), f"{where} [markers] static"), up)
-    dynamic = _markers(_path(base, _require(markers, "dynamic", f"{where} [markers]"), f"{where} [markers] dynamic"), up)
+    static = _markers(_path(base, _require(markers, "static", f"{where} [markers]"), f"{where} [markers] static"),
+                      markers)
+    dynamic = _markers(_path(base, _require(markers, "dynamic", f"{where} [markers]"), f"{where} [markers] dynamic"),
+                       markers)
     if abs(static.rate - dynamic.rate) > 1e-6 * dynamic.rate:
         log.info("static %.6g Hz and dynamic %.6g Hz differ (only the static mean is used)", static.rate, dynamic.rate)
     markerset = load_markerset(markers.get("markerset", "gait2354"))

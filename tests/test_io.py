@@ -55,6 +55,8 @@ def test_trc_write_read_round_trip_keeps_gaps(tmp_path):
         np.testing.assert_allclose(back.data, data, atol=1e-12, equal_nan=True)
     with pytest.raises(ValueError, match="units"):
         io.write_trc(tmp_path / "x.trc", m, units="in")
+    stripped = m.without_prefix("R.")
+    assert stripped.labels == ("ASIS", "L ASIS", "V_Sacral") and stripped.data is m.data
 
 
 def test_trc_errors_name_file_and_column(tmp_path):

@@ -504,13 +504,13 @@ def test_marker_set_files(tmp_path):
         K.load_markerset("nonexistent")
 
 
-def _write_c3d_markers(path, markers):
-    """Markers only, mm, in the file's own (here Y-up) frame."""
+def _write_c3d_markers(path, markers, prefix=""):
+    """Markers only, mm, in the file's own (here Y-up) frame, labels prefixed like Vicon's."""
     import ezc3d
 
     c = ezc3d.c3d()
     c["parameters"]["POINT"]["RATE"]["value"] = [markers.rate]
-    c["parameters"]["POINT"]["LABELS"]["value"] = markers.labels
+    c["parameters"]["POINT"]["LABELS"]["value"] = tuple(prefix + lab for lab in markers.labels)
     c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
     points = np.ones((4, len(markers.labels), len(markers.time)))
     points[:3] = 1e3 * markers.data.transpose(2, 1, 0)
@@ -521,7 +521,8 @@ def _write_c3d_markers(path, markers):
 
 def test_trial_file_with_functional_hip_and_knee_trials(tmp_path):
     """[markers] hip/knee = { functional = ... }: SCoRE on star-arc and knee trials named in the
-    trial TOML (TRC and C3D files), a model from the calibration, and the motion recovered."""
+    trial TOML (TRC and C3D files, the C3D labels with a Vicon-style prefix), a model from the
+    calibration, and the motion recovered."""
     from hkf.cli import main
     from hkf.trial import load_trial
 
@@ -545,12 +546,13 @@ def test_trial_file_with_functional_hip_and_knee_trials(tmp_path):
                        "knee_rotation": 0.25 * np.cos(2 * np.pi * 0.5 * t)})
     for name, m in (("static.trc", static), ("hip.trc", hip)):
         io.write_trc(tmp_path / name, m)
-    _write_c3d_markers(tmp_path / "dynamic.c3d", dynamic)
-    _write_c3d_markers(tmp_path / "knee.c3d", knee)
+    _write_c3d_markers(tmp_path / "dynamic.c3d", dynamic, prefix="S01:")
+    _write_c3d_markers(tmp_path / "knee.c3d", knee, prefix="S01:")
     (tmp_path / "trial.toml").write_text(
         'name = "functional"\n[subject]\nsex = "female"\nheight_m = 1.70\nmass_kg = 62.0\n'
         'geometry_from_static = true\n[markers]\nstatic = "static.trc"\ndynamic = "dynamic.c3d"\n'
-        'markerset = "generic_cluster"\nhip = { functional = "hip.trc" }\nknee = { functional = "knee.c3d" }\n'
+        'markerset = "generic_cluster"\nprefix = "S01:"\nhip = { functional = "hip.trc" }\n'
+        'knee = { functional = "knee.c3d" }\n'
         '[options]\ncutoff_hz = 40.0\n')
     trial = load_trial(tmp_path / "trial.toml")
     methods = trial.kinematics.methods
