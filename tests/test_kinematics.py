@@ -2,6 +2,7 @@
 
 import dataclasses
 import importlib.resources
+import logging
 
 import numpy as np
 import pinocchio as pin
@@ -13,6 +14,7 @@ from hkf import io
 from hkf import kinematics as K
 
 RATE = 100.0
+log = logging.getLogger(__name__)
 
 
 # ------------------------------------------------------------ a design model
@@ -271,8 +273,10 @@ def test_knee_score_on_a_flexion_trial_is_placed_on_the_axis_at_the_epicondyles(
     true_kjc = data.oMi[design.getJointId("knee_flexion")].translation  # = the epicondyle midpoint here
 
     loose = K.functional_joint_centre(trial, static, ms, "knee", knee_on_epicondyles=False)
-    assert np.linalg.norm(loose.proximal_local - true_kjc) > 0.02
     placed = K.functional_joint_centre(trial, static, ms, "knee")
+    log.info("pure-flexion knee SCoRE error: least squares %.1f mm, on the axis at the epicondyles %.2f mm",
+             1e3 * np.linalg.norm(loose.proximal_local - true_kjc), 1e3 * np.linalg.norm(placed.proximal_local - true_kjc))
+    assert np.linalg.norm(loose.proximal_local - true_kjc) > 0.02
     assert np.linalg.norm(placed.proximal_local - true_kjc) < 2e-3
     assert np.linalg.norm(placed.distal_local - true_kjc) < 2e-3
     assert "along the functional axis" in placed.method
