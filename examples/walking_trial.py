@@ -1,6 +1,6 @@
 """The real OpenSim Gait2354 walking trial through `hkf run`, given its folder.
 
-Usage: python examples/walking_trial.py PATH/TO/opensim_gait2354_subject01 [--out DIR] [--hip osim]
+Usage: python examples/walking_trial.py PATH/TO/opensim_gait2354_subject01 [--out DIR] [--hip osim] [--sigma 61]
 
 Writes a trial TOML next to the outputs (the data folder is only read), runs
 markers → kinematics → inverse dynamics → static optimization → tibial force
@@ -40,6 +40,8 @@ moment = ["ground_torque_x", "ground_torque_y", "ground_torque_z"]
 body = "foot"
 [contact]
 source = "none"
+[options]
+specific_tension_n_per_cm2 = {sigma}
 """
 
 
@@ -49,6 +51,7 @@ def main(argv=None):
     parser.add_argument("--out", default=None)
     parser.add_argument("--hip", choices=("harrington2007", "bell1990", "osim"), default="harrington2007",
                         help="hip centre: a regression, or the peer's scaled OpenSim model")
+    parser.add_argument("--sigma", type=float, default=30.0, help="specific tension, N/cm² (30, 61, 88: Table 5-4)")
     args = parser.parse_args(argv)
     data = Path(args.data).resolve()
     out = Path(args.out or tempfile.mkdtemp(prefix="hkf_walk_"))
@@ -56,7 +59,7 @@ def main(argv=None):
     trial_file = out / "subject01_walk1.toml"
     hip = (f'{{ osim = "{(data / "subject01_simbody.osim").as_posix()}" }}' if args.hip == "osim"
            else f'"{args.hip}"')
-    trial_file.write_text(TRIAL.format(d=data.as_posix(), hip=hip))
+    trial_file.write_text(TRIAL.format(d=data.as_posix(), hip=hip, sigma=args.sigma))
     status = hkf_main(["run", str(trial_file), "-o", str(out)])
     trial = load_trial(trial_file)
     loads = inverse_dynamics(trial.model, trial.kinematics.q, trial.kinematics.v, trial.kinematics.a, trial.plates)
