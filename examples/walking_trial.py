@@ -1,13 +1,15 @@
 """The real OpenSim Gait2354 walking trial through `hkf run`, given its folder.
 
 Usage: python examples/walking_trial.py PATH/TO/opensim_gait2354_subject01 [--out DIR] [--hip osim] [--sigma 61]
+       [--no-static-geometry]
 
 Writes a trial TOML next to the outputs (the data folder is only read), runs
 markers → kinematics → inverse dynamics → static optimization → tibial force
 on a model built from the static calibration, and compares knee and hip
 flexion with the peer's OpenSim IK and the stance-phase hip and knee flexion
-moments with its ID. ``--hip osim`` takes
-the hip centre of the peer's scaled model instead of the Harrington regression.
+moments with its ID. ``--hip osim`` takes the hip centre of the peer's scaled
+model instead of the Harrington regression; ``--no-static-geometry`` shows
+what a model with de Leva's proportions and the donor's hip centre gives.
 """
 
 import argparse
@@ -26,7 +28,7 @@ TRIAL = """name = "subject01_walk1"
 sex = "male"
 height_m = 1.80
 mass_kg = 72.6
-geometry_from_static = true
+geometry_from_static = {geometry}
 [markers]
 static = "{d}/subject01_static.trc"
 dynamic = "{d}/subject01_walk1.trc"
@@ -52,6 +54,8 @@ def main(argv=None):
     parser.add_argument("--hip", choices=("harrington2007", "bell1990", "osim"), default="harrington2007",
                         help="hip centre: a regression, or the peer's scaled OpenSim model")
     parser.add_argument("--sigma", type=float, default=30.0, help="specific tension, N/cm² (30, 61, 88: Table 5-4)")
+    parser.add_argument("--no-static-geometry", action="store_true",
+                        help="geometry_from_static = false: de Leva proportions, the donor's hip centre")
     args = parser.parse_args(argv)
     data = Path(args.data).resolve()
     out = Path(args.out or tempfile.mkdtemp(prefix="hkf_walk_"))
@@ -59,7 +63,8 @@ def main(argv=None):
     trial_file = out / "subject01_walk1.toml"
     hip = (f'{{ osim = "{(data / "subject01_simbody.osim").as_posix()}" }}' if args.hip == "osim"
            else f'"{args.hip}"')
-    trial_file.write_text(TRIAL.format(d=data.as_posix(), hip=hip, sigma=args.sigma))
+    geometry = "false" if args.no_static_geometry else "true"
+    trial_file.write_text(TRIAL.format(d=data.as_posix(), hip=hip, sigma=args.sigma, geometry=geometry))
     status = hkf_main(["run", str(trial_file), "-o", str(out)])
     trial = load_trial(trial_file)
     loads = inverse_dynamics(trial.model, trial.kinematics.q, trial.kinematics.v, trial.kinematics.a, trial.plates)
@@ -75,6 +80,8 @@ def main(argv=None):
     print(f"  knee flexion: RMS {np.sqrt(np.mean(knee_diff ** 2)):.1f}°, mean offset {knee_diff.mean():+.1f}°")
     print(f"  hip flexion: R² {np.corrcoef(hip_ours, hip_ik)[0, 1] ** 2:.3f}, "
           f"mean offset {np.mean(hip_ours - hip_ik):+.1f}° (pelvis frames differ)")
+    ankle_t = np.column_stack([named[n] for n in ("ankle_tx", "ankle_ty", "ankle_tz")])
+    print(f"  ankle translations (the chain's miss of the measured foot): up to {1e3 * np.abs(ankle_t).max():.0f} mm")
     print("stance moments vs OpenSim ID:")
     for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1),
                                ("knee_flexion", "knee_angle_r_moment", -1)):  # knee_angle_r: + in extension
