@@ -218,8 +218,9 @@ def _markers(path: Path, markers: dict) -> MarkerData:
     return data.without_prefix(prefix)
 
 
-def _joint_centre(markers: dict, joint: str, static: MarkerData, markerset, base: Path, where: str):
-    """``hip`` / ``knee`` of ``[markers]``: a method name, or a table naming a functional trial or an OpenSim model."""
+def _joint_centre(markers: dict, joint: str, static: MarkerData, markerset, base: Path, where: str, cutoff: float):
+    """``hip`` / ``knee`` of ``[markers]``: a method name, or a table naming a functional trial
+    (filtered at the trial's ``cutoff``, Hz) or an OpenSim model."""
     default = "harrington2007" if joint == "hip" else "epicondyles"
     spec = markers.get(joint, default)
     if isinstance(spec, str):
@@ -235,7 +236,7 @@ def _joint_centre(markers: dict, joint: str, static: MarkerData, markerset, base
     file = _path(base, file, f"{where} {kind}")
     if kind == "osim":
         return osim_hip_centre(file, static, markerset)
-    return functional_joint_centre(_markers(file, markers), static, markerset, joint)
+    return functional_joint_centre(_markers(file, markers), static, markerset, joint, cutoff=cutoff)
 
 
 def load_trial(path: str | Path) -> TrialInputs:
@@ -252,12 +253,12 @@ def load_trial(path: str | Path) -> TrialInputs:
     if abs(static.rate - dynamic.rate) > 1e-6 * dynamic.rate:
         log.info("static %.6g Hz and dynamic %.6g Hz differ (only the static mean is used)", static.rate, dynamic.rate)
     markerset = load_markerset(markers.get("markerset", "gait2354"))
-    hip = _joint_centre(markers, "hip", static, markerset, base, where)
-    knee = _joint_centre(markers, "knee", static, markerset, base, where)
-    cal = calibrate(static, markerset, hip=hip, knee=knee)
-    model = build_model(_subject(doc, base, where, cal))
     options = doc.get("options", {})
     cutoff = float(options.get("cutoff_hz", 6.0))
+    hip = _joint_centre(markers, "hip", static, markerset, base, where, cutoff)
+    knee = _joint_centre(markers, "knee", static, markerset, base, where, cutoff)
+    cal = calibrate(static, markerset, hip=hip, knee=knee)
+    model = build_model(_subject(doc, base, where, cal))
     kin = model_kinematics(segment_poses(dynamic, cal, cutoff=cutoff), model)
     plates = [
         _plate(t, base, f"{where} [[force_plates]] #{i + 1}", kin.time, up, cutoff)

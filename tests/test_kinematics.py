@@ -563,10 +563,10 @@ def test_trial_file_with_functional_hip_and_knee_trials(tmp_path):
     assert methods["hip_centre"].startswith("SCoRE") and "hip.trc" in methods["hip_centre"]
     assert methods["knee_centre"].startswith("SCoRE") and "knee.c3d" in methods["knee_centre"]
     pm = trial.model.pin_model
-    # SCoRE runs on 6 Hz-filtered functional markers (its default), which bends a 1 Hz rigid
-    # motion by tens of µm: 0.1 mm
+    # SCoRE runs on the functional trials filtered at the trial's cutoff (40 Hz here), which
+    # bends their rigid motion by a few 1e-8 m
     for joint, expected in (("hip_flexion", HJC), ("knee_flexion", KJC), ("ankle_tx", AJC)):
-        np.testing.assert_allclose(pm.jointPlacements[pm.getJointId(joint)].translation, expected, atol=1e-4)
+        np.testing.assert_allclose(pm.jointPlacements[pm.getJointId(joint)].translation, expected, atol=1e-6)
     # 40 Hz low-pass of a <1.2 Hz motion sampled at 100 Hz: the coordinates come back within
     # 0.5 mrad and 0.1 mm (measured 0.24 mrad, 0.03 mm)
     q, rotations = trial.kinematics.q[10:-10, 7:], [i for i, n in enumerate(K.JOINT_NAMES) if n in K.ROTATION_NAMES]
