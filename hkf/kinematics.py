@@ -503,6 +503,15 @@ def score_nearest(result: ScoreResult, proximal: Pose, distal: Pose, point_proxi
     centre on the functional flexion axis next to, e.g., the epicondyle
     midpoint, instead of wherever noise puts it along the axis (tens of mm
     for a pure-flexion trial with 1 mm marker noise).
+
+    Parameters
+    ----------
+    result : ScoreResult
+        From :func:`score` on ``proximal`` and ``distal``.
+    proximal, distal : Pose
+        The segment poses SCoRE was run on.
+    point_proximal : ndarray, shape (3,)
+        Target point in the proximal frame, m.
     """
     n = result.null_direction
     s = float((point_proximal - result.proximal_local) @ n[:3] / (n[:3] @ n[:3]))
