@@ -19,29 +19,15 @@ import logging
 import time
 
 import numpy as np
-from scipy.optimize import minimize
 
 from hkf.dynamics import inverse_dynamics
 from hkf.model import build_model
 from hkf.movements import synthetic_movement
 from hkf.muscle_forces import activation_pairs, static_optimization
 from hkf.muscles import moment_arms
+from hkf.testing import slsqp_reference
 
 logging.disable(logging.WARNING)
-
-
-def slsqp_frame(arms, tau, ub, pairs, t=0.15):
-    n = arms.shape[0]
-    A = arms * ub[:, None]
-    scale = np.maximum(np.abs(A).max(0), 1.0)
-    G = np.zeros((2 * len(pairs), n))
-    for row, (i, ref) in enumerate(pairs):
-        G[2 * row, [i, ref]] = [-1.0, 1.0 + t]
-        G[2 * row + 1, [i, ref]] = [1.0, -(1.0 - t)]
-    cons = [{"type": "eq", "fun": lambda a: (A.T @ a - tau) / scale, "jac": lambda a: A.T / scale[:, None]},
-            {"type": "ineq", "fun": lambda a: G @ a, "jac": lambda a: G}]
-    return minimize(lambda a: (np.sum(a**3), 3 * a**2), np.full(n, 0.3), jac=True, method="SLSQP",
-                    constraints=cons, bounds=[(0, 1)] * n, options={"ftol": 1e-12, "maxiter": 300})
 
 
 def main(argv=None):
@@ -81,8 +67,8 @@ def main(argv=None):
         t3 = time.perf_counter()
         diffs = []
         for f in pick:
-            res = slsqp_frame(arms[f][:, cols], tau[f, cols], ub, pairs)
-            diffs.append(np.abs(res.x - results["osqp"].solution.activations[f]).max())
+            forces = slsqp_reference(arms[f][:, cols], tau[f, cols], ub, model.muscles.pcsa_m2, pairs)[0]
+            diffs.append(np.abs(forces / ub - results["osqp"].solution.activations[f]).max())
         per = (time.perf_counter() - t3) / len(pick)
         print(f"baseline scipy SLSQP:           {1 / per:9.3f} frames/s on {len(pick)} frames "
               f"(max |Δa| to OSQP-SQP {max(diffs):.1e}); OSQP-SQP is {fps['osqp'] * per:,.0f}× faster")

@@ -1,10 +1,9 @@
 """Static optimization (SPEC §9): the SQP optimum is the optimum of the cubic problem.
 
-Synthetic problems only (no muscle model): 161 elements in 56 partitions with
-partition sizes and PCSA in the spirit of Appendix A, 9 balanced DoFs (hip, knee,
-ankle: flexion, adduction, rotation), moment arms of 0–6 cm with the usual sign
-structure (each element crosses one or two joints), UB = 30 N/cm² × PCSA, and
-τ = Rᵀ F_true for a random F_true that satisfies the pair constraints.
+Synthetic problems only (:mod:`hkf.testing`, no muscle model): 161 elements in 56
+partitions, 9 balanced DoFs, UB = 30 N/cm² × PCSA and τ = Rᵀ F_true for an
+F_true that satisfies the pair constraints; the reference is SLSQP on the same
+problem (:func:`hkf.testing.slsqp_reference`).
 """
 
 import dataclasses
@@ -12,128 +11,25 @@ import logging
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize, nnls
+from scipy.optimize import nnls
 
-from hkf.optimization import StaticOptimizationResult, solve_static_optimization
+from hkf.optimization import DEFAULT_RESERVE_WEIGHT, StaticOptimizationResult, solve_static_optimization
+from hkf.testing import PARTITIONS, slsqp_reference, synthetic_frames, synthetic_muscles
 
-SIGMA = 30e4  # Pa = 30 N/cm²
-W = 1e6  # reserve weight used throughout (the default)
-
-# (elements, joints crossed, total PCSA cm², signs of hip flexion/adduction, knee flexion,
-# ankle dorsiflexion moment arms in the order of the joints; 0 = small, either sign)
-PARTITIONS = [
-    (4, "H", 30, "--"), (4, "H", 25, "-+"), (5, "H", 40, "+-"), (5, "H", 35, "--"), (1, "H", 8, "+-"),
-    (1, "H", 8, "0-"), (1, "H", 8, "--"), (6, "H", 22, "++"), (2, "H", 6, "++"), (2, "H", 6, "++"),
-    (2, "H", 6, "++"), (4, "H", 15, "-+"), (6, "H", 25, "-+"), (3, "H", 20, "-+"), (4, "H", 9, "++"),
-    (2, "H", 10, "+0"), (2, "H", 10, "+0"), (2, "H", 10, "++"), (5, "H", 16, "+0"), (1, "H", 9, "--"),
-    (1, "H", 4, "0+"), (1, "H", 4, "0+"), (3, "H", 6, "0-"), (1, "H", 1, "0-"), (1, "H", 1, "0-"),
-    (4, "H", 10, "0+"), (2, "HK", 35, "+0-"), (1, "HK", 3, "+-+"), (1, "HK", 4, "+++"), (2, "HK", 8, "+-0"),
-    (1, "HK", 5, "-++"), (3, "HK", 18, "-++"), (1, "HK", 12, "-++"), (3, "K", 7, "+"), (4, "K", 20, "-"),
-    (4, "K", 20, "-"), (6, "K", 25, "-"), (6, "K", 30, "-"), (6, "K", 30, "-"), (4, "K", 40, "-"),
-    (3, "K", 5, "+"), (1, "KA", 30, "+-"), (1, "KA", 15, "+-"), (1, "KA", 2, "+-"), (3, "A", 45, "-"),
-    (3, "A", 45, "-"), (4, "A", 15, "+"), (4, "A", 20, "-"), (4, "A", 8, "+"), (3, "A", 4, "+"),
-    (4, "A", 6, "-"), (3, "A", 15, "-"), (3, "A", 10, "-"), (3, "A", 18, "-"), (3, "A", 3, "+"),
-    (1, "A", 95, "-"),
-]
-GASTROCNEMIUS = (41, 42)  # partitions of the medial and lateral heads
-JOINT_DOF = {"H": 0, "K": 3, "A": 6}
-
-
-def make_model(rng, partitions=None):
-    """Moment arms at the reference posture (elements, 9) m, PCSA m², pair rows, partition of each element."""
-    partitions = list(range(len(PARTITIONS))) if partitions is None else list(partitions)
-    sizes = [PARTITIONS[p][0] for p in partitions]
-    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    n = int(np.sum(sizes))
-    r0 = np.zeros((n, 9))
-    pcsa = np.zeros(n)
-    part = np.zeros(n, dtype=int)
-    for k, p in enumerate(partitions):
-        size, joints, area, signs = PARTITIONS[p]
-        rows = slice(first[k], first[k] + size)
-        pcsa[rows] = area * 1e-4 / size * rng.uniform(0.8, 1.2, size)
-        part[rows] = k
-        sign_iter = iter(signs)
-        for joint in joints:
-            base = np.r_[rng.uniform(0.015, 0.06), rng.uniform(-0.02, 0.02, 2)]
-            for axis in range(2 if joint == "H" else 1):
-                code = next(sign_iter)
-                sign = {"+": 1.0, "-": -1.0}.get(code)
-                base[axis] = rng.uniform(-0.01, 0.01) if sign is None else sign * rng.uniform(0.01, 0.06)
-            dof = JOINT_DOF[joint]
-            r0[rows, dof : dof + 3] = base * rng.uniform(0.7, 1.3, (size, 3))
-    pairs = [(i, first[part[i]]) for i in range(n) if i != first[part[i]]]
-    if all(g in partitions for g in GASTROCNEMIUS):
-        med, lat = (first[partitions.index(g)] for g in GASTROCNEMIUS)
-        pairs.append((lat, med))
-    return r0, pcsa, np.array(pairs, dtype=int).reshape(-1, 2), part, first
-
-
-def make_frames(rng, model, frames, scale=0.3):
-    """Smooth trajectory: moment arms R (frames, n, 9), τ = Rᵀ F_true (frames, 9), UB (n,)."""
-    r0, pcsa, pairs, part, first = model
-    n = r0.shape[0]
-    ub = SIGMA * pcsa
-    t = np.linspace(0.0, 1.0, frames)[:, None]
-    phase = rng.uniform(0, 2 * np.pi, (n, 9))
-    R = r0[None] * (1 + 0.3 * np.sin(2 * np.pi * t[:, :, None] + phase[None]))
-    a_ref = np.clip(scale * (0.6 + np.sin(2 * np.pi * t + rng.uniform(0, 2 * np.pi, first.size))), 0, 1)
-    a_true = a_ref[:, part] * rng.uniform(0.9, 1.1, n)
-    a_true[:, first] = a_ref
-    # every pair within ±10% of its reference; the pair between partitions first
-    for i, ref in sorted(pairs.tolist(), key=lambda pair: pair[0] not in first):
-        a_true[:, i] = np.clip(a_true[:, i], 0.9 * a_true[:, ref], 1.1 * a_true[:, ref])
-    tau = np.einsum("fmd,fm->fd", R, a_true * ub)
-    return R, tau, ub
+W = DEFAULT_RESERVE_WEIGHT  # reserve weight used throughout
 
 
 @pytest.fixture(scope="module")
 def full():
     rng = np.random.default_rng(2019)
-    model = make_model(rng)
-    R, tau, ub = make_frames(rng, model, 40)
+    model = synthetic_muscles(rng)
+    R, tau, ub = synthetic_frames(rng, model, 40)
     res = solve_static_optimization(R, tau, ub, model[1], activation_pairs=model[2])
     return model, R, tau, ub, res
 
 
-def reference_slsqp(R_f, tau_f, ub, pcsa, pairs, exponent=3, pair_tol=0.15):
-    """Independent NLP solve: min Σ(F/PCSA)^p/σ_ref^p + W Σ reserve² with SLSQP and exact derivatives.
-
-    Variables a = F/UB and u = √W·reserve (N·m); moment rows divided by their largest
-    |r·UB|. Started from a = 0.2, u = 0. Returns forces (N), reserves (N·m), cost (Pa^p).
-    """
-    n, d = R_f.shape
-    stress = ub / pcsa
-    sref = stress.max()
-    c = (stress / sref) ** exponent
-    E = R_f.T * ub
-    M = np.maximum(np.abs(E).max(axis=1), 1.0)
-    A = np.hstack([E / M[:, None], np.diag(1.0 / (np.sqrt(W) * M))])
-    b = tau_f / M
-    k = len(pairs)
-    C = np.zeros((2 * k, n + d))
-    C[np.arange(k), pairs[:, 0]] = 1.0
-    C[np.arange(k), pairs[:, 1]] = -(1 - pair_tol)
-    C[k + np.arange(k), pairs[:, 0]] = -1.0
-    C[k + np.arange(k), pairs[:, 1]] = 1 + pair_tol
-
-    def fun(x):
-        return c @ x[:n] ** exponent + x[n:] @ x[n:]
-
-    def jac(x):
-        return np.r_[exponent * c * x[:n] ** (exponent - 1), 2 * x[n:]]
-
-    cons = [{"type": "eq", "fun": lambda x: A @ x - b, "jac": lambda x: A}]
-    if k:
-        cons.append({"type": "ineq", "fun": lambda x: C @ x, "jac": lambda x: C})
-    res = minimize(fun, np.r_[np.full(n, 0.2), np.zeros(d)], jac=jac, constraints=cons,
-                   bounds=[(0, 1)] * n + [(None, None)] * d, method="SLSQP", options={"ftol": 1e-15, "maxiter": 1000})
-    a = np.clip(res.x[:n], 0, 1)
-    return a * ub, res.x[n:] / np.sqrt(W), float(np.sum((a * ub / pcsa) ** exponent)), res
-
-
 def check_against_reference(res, f, R_f, tau_f, ub, pcsa, pairs, exponent=3):
-    forces, reserves, cost, ref = reference_slsqp(R_f, tau_f, ub, pcsa, pairs, exponent)
+    forces, reserves, cost, ref = slsqp_reference(R_f, tau_f, ub, pcsa, pairs, exponent=exponent)
     tag = f"frame {f}: SLSQP status {ref.status} ({ref.message})"
     objective = res.cost[f] / (ub / pcsa).max() ** exponent + W * res.reserves_nm[f] @ res.reserves_nm[f]
     objective_ref = cost / (ub / pcsa).max() ** exponent + W * reserves @ reserves
@@ -161,8 +57,8 @@ def test_200_varied_problems_match_slsqp():
     rng = np.random.default_rng(7)
     for trial in range(200):
         parts = np.sort(rng.choice(len(PARTITIONS), rng.integers(6, 13), replace=False))
-        model = make_model(rng, parts)
-        R, tau, ub = make_frames(rng, model, 1, scale=rng.uniform(0.1, 0.4))
+        model = synthetic_muscles(rng, parts)
+        R, tau, ub = synthetic_frames(rng, model, 1, scale=rng.uniform(0.1, 0.4))
         res = solve_static_optimization(R, tau, ub, model[1], activation_pairs=model[2])
         assert res.converged[0], f"problem {trial}"
         check_against_reference(res, 0, R[0], tau[0], ub, model[1], model[2])
@@ -182,16 +78,16 @@ def test_solvers_agree_and_cold_start_agrees(full):
 
 def test_exponent_two_matches_its_slsqp_reference():
     rng = np.random.default_rng(3)
-    model = make_model(rng)
-    R, tau, ub = make_frames(rng, model, 6)
+    model = synthetic_muscles(rng)
+    R, tau, ub = synthetic_frames(rng, model, 6)
     res = solve_static_optimization(R, tau, ub, model[1], activation_pairs=model[2], exponent=2)
     assert res.exponent == 2 and res.converged.all()
     for f in (0, 3):
         check_against_reference(res, f, R[f], tau[f], ub, model[1], model[2], exponent=2)
     for trial in range(20):
         parts = np.sort(rng.choice(len(PARTITIONS), 8, replace=False))
-        small = make_model(rng, parts)
-        Rs, taus, ubs = make_frames(rng, small, 1)
+        small = synthetic_muscles(rng, parts)
+        Rs, taus, ubs = synthetic_frames(rng, small, 1)
         res = solve_static_optimization(Rs, taus, ubs, small[1], activation_pairs=small[2], exponent=2)
         check_against_reference(res, 0, Rs[0], taus[0], ubs, small[1], small[2], exponent=2)
 
