@@ -4,7 +4,7 @@ Usage: python examples/knee_force_gc4.py [TRIAL.toml] [--measured CSV] [--sigma 
 
 Grand Challenge 4 (Fregly et al. 2012, J Orthop Res 30:503-513), subject JW (male, 66.7 kg,
 right TKA with a load-cell tibial tray), over-ground gait trial ngait_og3. The trial file
-(default ``examples/inputs/gc4_jw_gait.toml``, data in ``shared/data/gc4_jw_gait`` beside the
+(default ``examples/trials/gc4_jw_gait.toml``, data in ``shared/data/gc4_jw_gait`` beside the
 clone) is run through hkf: ``load_trial`` (SARA knee and ankle axes, the marker set has no
 epicondyles or malleoli), then ``analyse_trial`` (inverse dynamics, static optimisation at
 ``--sigma`` N/cm², the muscles balancing the ``--balanced`` coordinates, tibial contact force),
@@ -31,7 +31,7 @@ from hkf.study import analyse_trial
 from hkf.trial import load_trial
 
 HERE = Path(__file__).resolve().parent
-TRIAL = HERE / "inputs" / "gc4_jw_gait.toml"
+TRIAL = HERE / "trials" / "gc4_jw_gait.toml"
 MEASURED = HERE.parent.parent / "shared" / "data" / "gc4_jw_gait" / "jw_ngait_og3_knee_forces.csv"
 LBF_TO_N = 4.4482216
 FIRST_FRAME = 218  # C3D frame (1-based) of the CSV's first row

@@ -6,7 +6,7 @@ Usage: python examples/validation.py [--data PATH/TO/shared/data] [--out docs/va
 Everything in docs/validation.md comes from one run of this script (about
 5 minutes on two cores):
 
-* level walking on the shared trials (``examples/inputs/*.toml``, data in
+* level walking on the shared trials (``examples/trials/*.toml``, data in
   ``shared/data`` beside the clone): peak tibial compression over the right
   foot's complete stances (heel strike and toe-off inside the trial),
   the AP and ML shear at that frame, the share of stance frames that needed
@@ -48,7 +48,7 @@ from hkf.study import analyse_trial, summarise, thesis_table_6_1, thesis_table_6
 from hkf.trial import load_trial  # noqa: E402
 
 WALKS = (
-    ("Gait2354 subject01 walk1", "gait2354_subject01_walk1.toml"),
+    ("Gait2354 subject01 walk1", "gait2354_walk.toml"),
     ("GC6 DM smooth1", "gc6_dm_smooth1.toml"),
     ("GC6 DM bouncy5", "gc6_dm_bouncy5.toml"),
     ("GC4 JW ngait_og3", "gc4_jw_gait.toml"),
@@ -136,7 +136,7 @@ def decomposition(model, q: np.ndarray, c, k: int) -> str:
 def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
     out = []
     for label, toml in WALKS:
-        trial = load_trial(HERE / "inputs" / toml)
+        trial = load_trial(HERE / "trials" / toml)
         kin = trial.kinematics
         stance = _stance(trial)
         for balanced in sets:

@@ -129,8 +129,9 @@ MAX_GAP_FRAMES = 10
 #: filling gaps of at most MAX_GAP_FRAMES) or "longest_complete" (the longest span of frames that is).
 CROP_MODES = ("none", "longest_complete")
 
-# What each table of a trial file may hold: key → kind (see _KINDS). "*" stands for any key.
-_SCHEMA = {
+#: What each table of a trial file may hold: key → kind (see _KINDS); "*" stands for any key.
+#: docs/trial_files.md documents every key (checked by tests/test_docs.py).
+TRIAL_SCHEMA = {
     "": {"name": "string", "subject": "table", "markers": "table", "force_plates": "tables",
          "contact": "table", "options": "table"},
     "subject": {"file": "string", "geometry_from_static": "boolean", "name": "string", "sex": "string",
@@ -178,7 +179,7 @@ def _describe(value) -> str:
 
 def _check_table(table: dict, schema_key: str, where: str) -> None:
     """Refuse unknown keys (naming the nearest valid one) and values of the wrong TOML type."""
-    allowed = _SCHEMA[schema_key]
+    allowed = TRIAL_SCHEMA[schema_key]
     for key, value in table.items():
         kind = allowed.get(key, allowed.get("*"))
         if kind is None:
@@ -191,7 +192,7 @@ def _check_table(table: dict, schema_key: str, where: str) -> None:
 
 
 def _validate(doc: dict, where: str) -> None:
-    """Check every table of a trial document against :data:`_SCHEMA` (keys and TOML types)."""
+    """Check every table of a trial document against :data:`TRIAL_SCHEMA` (keys and TOML types)."""
     _check_table(doc, "", where)
     for name in ("subject", "markers", "contact", "options"):
         if name in doc:

@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
 GAIT = SHARED / "opensim_gait2354_subject01"
 GC6 = SHARED / "gc6_dm_gait"
-EXAMPLES = ROOT / "examples" / "inputs"
+EXAMPLES = ROOT / "examples" / "trials"
 needs_gait = pytest.mark.skipif(not GAIT.is_dir(), reason=f"{GAIT} not present")
 needs_gc6 = pytest.mark.skipif(not GC6.is_dir(), reason=f"{GC6} not present")
 
@@ -396,7 +396,7 @@ def test_markers_missing_at_the_start_need_crop(tmp_path, capsys):
 
 # --- 9. the real exports and the example trial files -------------------------------------------
 @pytest.mark.parametrize("example, data, n_plates", [
-    ("gait2354_subject01_walk1.toml", GAIT, 1), ("gc6_dm_smooth1.toml", GC6, 1), ("gc6_dm_bouncy5.toml", GC6, 1),
+    ("gait2354_walk.toml", GAIT, 1), ("gc6_dm_smooth1.toml", GC6, 1), ("gc6_dm_bouncy5.toml", GC6, 1),
     ("gc4_jw_gait.toml", SHARED / "gc4_jw_gait", 2)])
 def test_example_trials_run_hkf_id(tmp_path, caplog, example, data, n_plates):
     """Every shipped example trial runs `hkf id` on the real exports as they are."""
@@ -428,7 +428,7 @@ def test_external_loads_equal_the_explicit_columns(tmp_path):
         'moment = ["ground_torque_x", "ground_torque_y", "ground_torque_z"]\n')
     (tmp_path / "explicit.toml").write_text(explicit)
     a = load_trial(tmp_path / "explicit.toml").plates[0]
-    b = load_trial(EXAMPLES / "gait2354_subject01_walk1.toml").plates[0]
+    b = load_trial(EXAMPLES / "gait2354_walk.toml").plates[0]
     np.testing.assert_array_equal(a.force_n, b.force_n)
     np.testing.assert_array_equal(a.cop_m, b.cop_m)
 

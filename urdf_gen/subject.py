@@ -37,6 +37,8 @@ import numpy as np
 from ..errors import HkfError
 
 SEXES = ("male", "female")
+#: Top-level keys of a subject TOML (docs/trial_files.md).
+SUBJECT_KEYS = ("name", "sex", "height_m", "mass_kg", "anthropometrics", "landmarks", "hip_centre_m")
 ANTHROPOMETRIC_KEYS = ("thigh_length_m", "shank_length_m", "pelvis_width_m", "foot_length_m")
 _ANTHRO_RANGE_M = {
     "thigh_length_m": (0.25, 0.65),
@@ -136,10 +138,10 @@ class Subject:
                 doc = tomllib.load(f)
         except (OSError, tomllib.TOMLDecodeError) as exc:
             raise SubjectError(f"{path}: cannot read subject file: {exc}") from None
-        known = {"name", "sex", "height_m", "mass_kg", "anthropometrics", "landmarks", "hip_centre_m"}
         for key in doc:
-            if key not in known:
-                raise SubjectError(f"{path}: unknown key '{key}'; {_nearest(key, known)}(known: {', '.join(sorted(known))})")
+            if key not in SUBJECT_KEYS:
+                raise SubjectError(f"{path}: unknown key '{key}'; {_nearest(key, SUBJECT_KEYS)}"
+                                   f"(known: {', '.join(sorted(SUBJECT_KEYS))})")
         for key in ("sex", "height_m", "mass_kg"):
             if key not in doc:
                 raise SubjectError(f"{path}: missing '{key}'")
