@@ -1175,6 +1175,9 @@ class SegmentPoses:
         Calibration methods plus filtering and gap filling.
     source : str
         The dynamic trial's file.
+    tibia_distal : Pose or None
+        The malleolar (Appendix F) tibia frame, where :func:`align_knee_to_model` turned ``tibia``
+        to the model's knee: the ankle angles are taken from it. None: ``tibia`` itself.
     """
 
     time: np.ndarray
@@ -1186,6 +1189,16 @@ class SegmentPoses:
     points: dict[str, np.ndarray]
     methods: dict[str, str]
     source: str
+    tibia_distal: Pose | None = None
+
+    @property
+    def ankle_frame_rotation(self) -> np.ndarray:
+        """(3, 3) rotation of the ankle-side tibia frame in ``tibia`` (constant over the trial;
+        identity without knee alignment): the model needs the same
+        (:func:`hkf.urdf_gen.build.with_tibial_torsion`)."""
+        if self.tibia_distal is None:
+            return np.eye(3)
+        return self.tibia.rotation[0].T @ self.tibia_distal.rotation[0]
 
 
 def segment_poses(
@@ -1273,19 +1286,21 @@ def joint_angles(poses: SegmentPoses, *, unwrap: bool = True) -> np.ndarray:
     """The 9 rotational coordinates (rad), columns in :data:`ROTATION_NAMES` order.
 
     Z-X-Y Cardan angles (Eq 5.9, :func:`cardan_zxy`) of pelvis→femur,
-    femur→tibia and tibia→foot; knee_flexion = -θz (its axis is -z).
+    femur→tibia and tibia→foot (the ankle-side tibia frame ``tibia_distal`` where
+    the knee was aligned); knee_flexion = -θz (its axis is -z).
     With ``unwrap`` each column is made continuous in time (``np.unwrap``).
     """
     angles = np.concatenate([
         cardan_zxy(_relative(poses.pelvis, poses.femur)),
         cardan_zxy(_relative(poses.femur, poses.tibia)),
-        cardan_zxy(_relative(poses.tibia, poses.foot)),
+        cardan_zxy(_relative(poses.tibia if poses.tibia_distal is None else poses.tibia_distal, poses.foot)),
     ], axis=1)
     angles[:, 3] *= -1.0
     return np.unwrap(angles, axis=0) if unwrap else angles
 
 
-def align_knee_to_model(poses: SegmentPoses, static: SegmentPoses, reference_rad: dict) -> SegmentPoses:
+def align_knee_to_model(poses: SegmentPoses, static: SegmentPoses, reference_rad: dict, *,
+                        keep_malleolar_ankle: bool = False) -> SegmentPoses:
     """Poses whose tibia frame is turned, once for the whole trial, so that the static trial's knee
     adduction and rotation are the model's reference ones (``HkfModel.spec.reference_pose_rad``).
 
@@ -1298,8 +1313,12 @@ def align_knee_to_model(poses: SegmentPoses, static: SegmentPoses, reference_rad
     relative to the femur (20–23° on the shared walks). So the tibia frame is right-multiplied by
     the constant rotation C = D_s^T·D_ref, D_s the mean static femur→tibia rotation and D_ref the
     one with the static flexion and the model's adduction and rotation (Z-X-Y, Eq 5.8): the knee
-    is congruent in the static pose, the ankle coordinates take up the torsion, and knee flexion
-    is untouched. Rotations are unitless; origins (m) do not change.
+    is congruent in the static pose and knee flexion is untouched. By default the ankle coordinates
+    take up the torsion (the ankle is measured from the turned frame). With
+    ``keep_malleolar_ankle`` the malleolar frame is kept as ``tibia_distal``: the ankle angles stay
+    those of the subject's malleoli, and the model must take the difference into its tibia
+    (``SegmentPoses.ankle_frame_rotation`` = Cᵀ, :func:`hkf.urdf_gen.build.with_tibial_torsion`).
+    Rotations are unitless; origins (m) do not change.
     """
     z, x, y = cardan_zxy(_relative(static.femur, static.tibia)).mean(axis=0)
     measured = Rotation.from_euler("ZXY", [z, x, y]).as_matrix()
@@ -1311,7 +1330,10 @@ def align_knee_to_model(poses: SegmentPoses, static: SegmentPoses, reference_rad
         f"{np.degrees(reference_rad['knee_adduction']):+.1f}°, rotation {np.degrees(y):+.1f} → "
         f"{np.degrees(reference_rad['knee_rotation']):+.1f}° (align_knee_to_model)"
     )
-    return replace(poses, tibia=Pose(poses.tibia.rotation @ turn, poses.tibia.origin), methods=methods)
+    if keep_malleolar_ankle:
+        methods["knee_alignment"] += "; ankle from the malleolar frame, tibial torsion in the model"
+    return replace(poses, tibia=Pose(poses.tibia.rotation @ turn, poses.tibia.origin), methods=methods,
+                   tibia_distal=poses.tibia if keep_malleolar_ankle else None)
 
 
 @dataclass(frozen=True)
@@ -1319,6 +1341,7 @@ class _Chain:
     hjc: np.ndarray  # HJC in the pelvis frame (hip_flexion placement)
     kjc: np.ndarray  # KJC in the femur frame (knee_flexion placement)
     ajc: np.ndarray  # AJC in the tibia frame (ankle_tx placement)
+    ankle_frame: np.ndarray  # (3, 3) ankle_flexion placement rotation (tibial torsion; identity by default)
 
 
 def _chain(model: pin.Model) -> _Chain:
@@ -1338,7 +1361,7 @@ def _chain(model: pin.Model) -> _Chain:
         if model.parents[jid] != parent or model.idx_qs[jid] != _Q[name] or model.idx_vs[jid] != _V[name]:
             raise ValueError(f"model joint {name!r} is not at q[{_Q[name]}] after joint {model.names[parent]!r}")
         placement = model.jointPlacements[jid]
-        if not np.allclose(placement.rotation, np.eye(3), atol=1e-12) or (
+        if (name != "ankle_flexion" and not np.allclose(placement.rotation, np.eye(3), atol=1e-12)) or (
             name not in ("hip_flexion", "knee_flexion", "ankle_tx") and np.linalg.norm(placement.translation) > 1e-12
         ):
             raise ValueError(f"model joint {name!r} has a placement that docs/design.md does not allow")
@@ -1353,7 +1376,7 @@ def _chain(model: pin.Model) -> _Chain:
         parent = jid
     offsets = [model.jointPlacements[model.getJointId(n)].translation.copy()
                for n in ("hip_flexion", "knee_flexion", "ankle_tx")]
-    return _Chain(*offsets)
+    return _Chain(*offsets, model.jointPlacements[model.getJointId("ankle_flexion")].rotation.copy())
 
 
 def _continuous_quaternions(rotation: np.ndarray) -> np.ndarray:
@@ -1387,6 +1410,10 @@ def model_coordinates(poses: SegmentPoses, model, *, unwrap: bool = True) -> np.
     """
     pm = getattr(model, "pin_model", model)
     chain = _chain(pm)
+    if not np.allclose(chain.ankle_frame, poses.ankle_frame_rotation, atol=1e-9):
+        raise ValueError(
+            "the model's ankle frame (tibial torsion) is not the one of these poses' knee alignment: build "
+            "the model with hkf.urdf_gen.build.with_tibial_torsion(spec, poses.ankle_frame_rotation)")
     q = np.zeros((len(poses.time), pm.nq))
     q[:, 0:3] = poses.pelvis.origin
     q[:, 3:7] = _continuous_quaternions(poses.pelvis.rotation)

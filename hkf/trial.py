@@ -21,6 +21,9 @@ A trial file (paths relative to it)::
                                  # in many exports); false where a marker may sit at the lab origin
     knee_alignment = "static"    # default: turn the tibia frame so the static trial's knee adduction
                                  # and rotation are the model's (tibial torsion is not a motion);
+                                 # "static_torsion": the same, and the model takes the difference
+                                 # as tibial torsion (ankle axes on the malleoli, tibia twisted:
+                                 # hkf.urdf_gen.build.with_tibial_torsion);
                                  # "none": the measured malleolar tibia frame as it is
     hip = "harrington2007"       # or "bell1990", { functional = "hip_star_arc.trc" } (SCoRE),
                                  # or { osim = "subject01_scaled.osim" } (the hip centre of
@@ -105,15 +108,17 @@ from .kinematics import (
     functional_axis, functional_joint_centre, load_markerset, model_kinematics, osim_hip_centre, segment_poses,
 )
 from .model import HkfModel, build_model
+from .urdf_gen.build import with_tibial_torsion
 from .urdf_gen.subject import Subject, SubjectError
 
 log = logging.getLogger(__name__)
 
 CONTACT_SOURCES = ("none", "normative", "measured")
 #: ``[markers] knee_alignment``: "static" (default: the tibia frame is turned so that the static
-#: trial's knee adduction and rotation are the model's, :func:`hkf.kinematics.align_knee_to_model`)
-#: or "none" (the measured malleolar tibia frame as it is).
-KNEE_ALIGNMENTS = ("static", "none")
+#: trial's knee adduction and rotation are the model's, :func:`hkf.kinematics.align_knee_to_model`),
+#: "static_torsion" (the same, and the model takes the difference as the subject's tibial torsion,
+#: :func:`hkf.urdf_gen.build.with_tibial_torsion`) or "none" (the measured malleolar tibia frame as it is).
+KNEE_ALIGNMENTS = ("static", "static_torsion", "none")
 
 
 class TrialError(HkfError):
@@ -659,9 +664,13 @@ def load_trial(path: str | Path) -> TrialInputs:
                          f"{len(dynamic.time)} frame(s); a trial needs at least {MIN_FRAMES}")
     model = build_model(_subject(doc, base, where, cal))
     poses = segment_poses(dynamic, cal, cutoff=cutoff, max_gap=MAX_GAP_FRAMES)
-    if markers.get("knee_alignment", "static") == "static":  # values checked by read_trial_file
+    alignment = markers.get("knee_alignment", "static")  # values checked by read_trial_file
+    if alignment != "none":
         static_poses = segment_poses(static, cal, cutoff=None, max_gap=MAX_GAP_FRAMES)
-        poses = align_knee_to_model(poses, static_poses, model.spec.reference_pose_rad)
+        poses = align_knee_to_model(poses, static_poses, model.spec.reference_pose_rad,
+                                    keep_malleolar_ankle=alignment == "static_torsion")
+    if alignment == "static_torsion":  # ankle axes on the malleoli, the donor tibia twisted to match
+        model = HkfModel.from_spec(with_tibial_torsion(model.spec, poses.ankle_frame_rotation))
     kin = model_kinematics(poses, model)
     kin.methods["crop"] = span
     plates = [

@@ -79,7 +79,7 @@ def _doc(tmp_path, **changes) -> Path:
      "[subject.landmarks] heel: expected an array of 3 numbers"),
     ({"options": 'crop = "longest"'}, "[options] crop = 'longest'; valid: 'none', 'longest_complete'"),
     ({"markers": 'static = "s.trc"\ndynamic = "d.trc"\nknee_alignment = "torsion"'},
-     "[markers] knee_alignment = 'torsion'; valid: 'static', 'none'"),
+     "[markers] knee_alignment = 'torsion'; valid: 'static', 'static_torsion', 'none'"),
     ({"name": "5"}, "trial.toml name: expected a string, got an integer 5"),
 ])
 def test_trial_tables_keys_and_types(tmp_path, change, message):

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..modeldata import load_de_leva, load_landmarks, load_muscle_set, load_patella_table, load_wrap_surfaces
 from .geometry import BODIES, SEGMENT_BODY, segment_frames, to_body, zxy_angles
@@ -233,3 +235,49 @@ def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> Mo
         notes=notes,
         wrap_cylinders=_wrap_cylinders(wrap_sources, landmarks, scale_factors, muscles.element_names),
     )
+
+
+def with_tibial_torsion(spec: ModelSpec, ankle_frame_rotation: np.ndarray) -> ModelSpec:
+    """The model with the subject's tibial torsion: the ankle rotations turned by ``ankle_frame_rotation``
+    and the donor tibia twisted to match.
+
+    A model aligned at the knee (the tibia frame turned so that a static trial's knee is the donor's,
+    :func:`hkf.kinematics.align_knee_to_model`) has the donor's torsion between knee and ankle,
+    while the subject's malleoli, and so the ankle axes, are turned by A = ``ankle_frame_rotation``
+    (3, 3; the malleolar tibia frame in the aligned one) against the donor's. Torsion is a twist of
+    the shaft, so tibia points turn by the share s of A (rotation vector s·log A) with s = 0 at the
+    knee centre (tibia origin) and 1 at the ankle centre, linear in height along the tibia y axis
+    between them, about the point of the knee–ankle line at their height: the condyles and the
+    hamstring insertions stay congruent with the femur, the malleoli and the retromalleolar via
+    points follow the subject's ankle. Muscle points, tibia landmarks, the tibia wrap cylinders and
+    the patellar tuberosity and pole are twisted; the foot and its attachments move with the
+    ankle frame. Inertia is kept (a turn about the long axis barely changes it). Units: m, rad.
+    """
+    A = np.asarray(ankle_frame_rotation, float)
+    if A.shape != (3, 3) or not np.allclose(A @ A.T, np.eye(3), atol=1e-9) or np.linalg.det(A) < 0:
+        raise ValueError(f"ankle_frame_rotation must be a (3, 3) rotation matrix, got {A!r}")
+    rotvec = Rotation.from_matrix(A).as_rotvec()
+    ajc = np.asarray(spec.joint_origins_m["ankle_tx"], float)  # tibia frame, origin at the KJC
+
+    def twist(p: np.ndarray) -> np.ndarray:
+        p = np.asarray(p, float)
+        s = np.clip(p[..., 1] / ajc[1], 0.0, 1.0)[..., None]
+        centre = s * ajc
+        return centre + Rotation.from_rotvec(s * rotvec).apply((p - centre).reshape(-1, 3)).reshape(p.shape)
+
+    m = spec.muscles
+    paths = [[(body, twist(p) if body == "tibia" else p) for body, p in path] for path in m.paths]
+    landmarks = {k: (body, twist(p) if body == "tibia" else p) for k, (body, p) in spec.landmarks.items()}
+    cylinders = []
+    for c in spec.wrap_cylinders:
+        if c.body == "tibia":
+            s = float(np.clip(c.centre_m[1] / ajc[1], 0.0, 1.0))
+            c = replace(c, centre_m=twist(c.centre_m), axis=Rotation.from_rotvec(s * rotvec).apply(c.axis))
+        cylinders.append(c)
+    patella = replace(spec.patella, distal_m=twist(spec.patella.distal_m), tuberosity_m=twist(spec.patella.tuberosity_m))
+    angle = np.degrees(np.linalg.norm(rotvec))
+    notes = [n for n in spec.notes if not n.startswith("Tibial torsion:")] + [
+        f"Tibial torsion: ankle frame turned {angle:.1f}° against the donor's (rotation vector "
+        f"{np.round(rotvec, 4).tolist()} rad in the tibia frame), tibia points twisted along the shaft."]
+    return replace(spec, muscles=replace(m, paths=paths), landmarks=landmarks, wrap_cylinders=cylinders,
+                   patella=patella, ankle_frame_rotation=A, notes=notes)

@@ -113,6 +113,11 @@ class ModelSpec:
     reference_pose_rad: dict = field(default_factory=dict)  # coordinate → value in the source/static pose
     notes: list = field(default_factory=list)
     wrap_cylinders: list = field(default_factory=list)  # WrapCylinder, flexor paths over the condyles
+    # Rotation (3, 3) of the ankle rotations' frame in the tibia frame: the subject's malleolar
+    # (ankle-side) tibia frame relative to the knee-aligned one, i.e. the difference of tibial
+    # torsion and alignment from the donor's (:func:`~hkf.urdf_gen.build.with_tibial_torsion`);
+    # identity for a model not aligned to a static trial.
+    ankle_frame_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
 
     def to_json(self) -> str:
         def arr(a):
@@ -166,6 +171,7 @@ class ModelSpec:
                  "radius_m": float(c.radius_m), "sense": int(c.sense), "elements": [int(i) for i in c.elements]}
                 for c in self.wrap_cylinders
             ],
+            "ankle_frame_rotation": arr(self.ankle_frame_rotation),
         }
         return json.dumps(doc, indent=1)
 
@@ -215,6 +221,7 @@ class ModelSpec:
                              float(c["radius_m"]), int(c["sense"]), list(c["elements"]))
                 for c in doc.get("wrap_cylinders", [])
             ],
+            ankle_frame_rotation=np.array(doc.get("ankle_frame_rotation", np.eye(3).tolist()), float),
         )
 
 

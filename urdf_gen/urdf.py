@@ -13,6 +13,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .spec import ModelSpec, sidecar_path
 
@@ -74,13 +75,16 @@ def urdf_xml(spec: ModelSpec) -> str:
         ]
     for name, kind, axis, parent, child, lo, hi in JOINTS:
         xyz = spec.joint_origins_m.get(name, np.zeros(3))
+        # the ankle rotations turn about the subject's malleolar axes (ModelSpec.ankle_frame_rotation);
+        # URDF rpy is fixed-axis roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll) = scipy's extrinsic "xyz"
+        rpy = Rotation.from_matrix(spec.ankle_frame_rotation).as_euler("xyz") if name == "ankle_flexion" else np.zeros(3)
         if kind == "revolute":
             lo, hi = math.radians(lo), math.radians(hi)
         lines += [
             f'  <joint name="{name}" type="{kind}">',
             f'    <parent link="{parent}"/>',
             f'    <child link="{child}"/>',
-            f'    <origin xyz="{_v(xyz)}" rpy="0 0 0"/>',
+            f'    <origin xyz="{_v(xyz)}" rpy="{_v(rpy)}"/>',
             f'    <axis xyz="{_v(axis)}"/>',
             f'    <limit lower="{lo:.9g}" upper="{hi:.9g}" effort="10000" velocity="100"/>',
         ]
