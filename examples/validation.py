@@ -133,6 +133,25 @@ def decomposition(model, q: np.ndarray, c, k: int) -> str:
             + f"; AP {c.tibial.ap_shear_bw[k]:+.2f} = " + " ".join(ap) + " (other muscles < 0.05 BW)")
 
 
+def eversion_capacity(model, c, stance: np.ndarray) -> str:
+    """At the stance frame with the largest ankle-adduction reserve: the muscles' whole eversion
+    capacity (Σ UB·max(0, −r_adduction), N·m, by muscle) against the eversion moment asked for."""
+    f = c.muscles
+    j = f.balanced.index("ankle_adduction")
+    reserve = np.where(stance, np.abs(f.solution.reserves_nm[:, j]), 0.0)
+    k = int(np.argmax(reserve))
+    arm = f.moment_arms_m[k, :, j]
+    capacity = model.muscles.max_force_n(f.specific_tension_n_per_cm2) * np.maximum(0.0, -arm)
+    by_muscle: dict = {}
+    for i, value in enumerate(capacity):
+        name = f.muscle_names[f.muscle_index[i]]
+        by_muscle[name] = by_muscle.get(name, 0.0) + value
+    top = sorted(((v, n) for n, v in by_muscle.items() if v > 0.5), reverse=True)[:3]
+    return (f"frame {k}: eversion asked {-f.solution.tau_nm[k, j]:.1f} N·m, reserve {reserve[k]:.1f} N·m; "
+            f"all evertors at their upper bound give {capacity.sum():.1f} N·m ("
+            + ", ".join(f"{n} {v:.1f}" for v, n in top) + ")")
+
+
 def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
     out = []
     for label, toml in WALKS:
@@ -150,6 +169,8 @@ def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
             extra = ""
             if toml.startswith("gait2354"):
                 extra = _gait2354_moments(trial, c.loads, stance, data)
+            elif toml == "gc6_dm_smooth1.toml":
+                NOTES[f"gc6 eversion {balanced}"] = eversion_capacity(trial.model, c, stance)
             elif toml.startswith("gc4"):
                 extra = _gc4_measured(trial, comp, stance, data)
                 NOTES[f"gc4 {balanced}"] = (f"frame {k} (t = {kin.time[k]:.2f} s, knee {np.degrees(kin.q[k, trial.model.q_index['knee_flexion']]):.0f}°): "
@@ -160,6 +181,40 @@ def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
                                ", ".join(f"{n} {100 * s:.0f} %" for s, n in worst if s > 0) or "none", extra))
             print(f"  {label} [{balanced}]: peak {comp[k]:.2f} BW; {extra}", flush=True)
     return out
+
+
+KNEE_ALIGNMENTS = ("none", "static", "static_torsion")
+
+
+def knee_alignments(data: Path, balanced: str, sigma: float) -> list[str]:
+    """Table rows: each walk with each ``[markers] knee_alignment`` (the trial file with that one key
+    changed, written beside it for the run so its relative paths hold, then removed)."""
+    rows = []
+    for label, toml in WALKS:
+        source = HERE / "trials" / toml
+        for alignment in KNEE_ALIGNMENTS:
+            variant = source.with_name(f"_alignment_{alignment}_{toml}")
+            text = source.read_text(encoding="utf-8")
+            variant.write_text(text.replace("[markers]\n", f'[markers]\nknee_alignment = "{alignment}"\n', 1),
+                               encoding="utf-8")
+            try:
+                trial = load_trial(variant)
+            finally:
+                variant.unlink()
+            kin = trial.kinematics
+            stance = _stance(trial)
+            result = analyse_trial(trial.model, trial.name, kin.time, kin.q, kin.v, kin.a, trial.plates, [],
+                                   methods=kin.methods, specific_tension_n_per_cm2=sigma, balanced=balanced)
+            c = result.conditions["no_contact"]
+            comp = c.tibial.compression_bw
+            rep = c.muscles.reserves
+            worst = sorted(zip(rep.frame_share, rep.coordinates), reverse=True)[:2]
+            extra = _gc4_measured(trial, comp, stance, data) if toml.startswith("gc4") else ""
+            rows.append(f"| {label} | {alignment} | {comp[stance].max():.2f} | "
+                        f"{100 * (~c.muscles.solution.feasible[stance]).mean():.0f} % | "
+                        + (", ".join(f"{n} {100 * s:.0f} %" for s, n in worst if s > 0) or "none") + f" | {extra} |")
+            print(f"  {label} [{alignment}]: peak {comp[stance].max():.2f} BW", flush=True)
+    return rows
 
 
 def postures(sets, sigma: float) -> list[str]:
@@ -219,6 +274,8 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.ERROR)
     print("walks:")
     walk_rows = walks(args.data, args.sets, args.sigma)
+    print("knee alignments:")
+    alignment_rows = knee_alignments(args.data, args.sets[0], args.sigma)
     print("postures:")
     posture_rows, effect_rows = postures(args.sets, args.sigma)
     ratios = tendon_ratios()
@@ -251,6 +308,21 @@ def main(argv=None) -> int:
     lines += [
         "",
         f"Where the GC4 peak comes from ({first}): {NOTES.get(f'gc4 {first}', 'n/a')}.",
+        "",
+        f"Ankle eversion on GC6 DM smooth1 ({first}, σ = {args.sigma:g} N/cm²): "
+        f"{NOTES.get(f'gc6 eversion {first}', 'n/a')}.",
+        "",
+        f"### The knee alignment (`[markers] knee_alignment`, {first})",
+        "",
+        "`none`: the measured malleolar tibia frame; `static` (default): the tibia frame turned once so the static "
+        "trial's knee is the donor's; `static_torsion`: the same, with the ankle on the malleoli and the donor "
+        "tibia twisted by the difference (`hkf.urdf_gen.build.with_tibial_torsion`). Peak compression and "
+        "reserves over the complete stances.",
+        "",
+        "| walk | knee alignment | peak COMP (BW) | stance frames with reserves | coordinates needing reserves "
+        "(share of all frames) | comparison |",
+        "|---|---|---|---|---|---|",
+        *alignment_rows,
         "",
         "## Six synthetic postures, static phase, against thesis Table 6-2 (mean (SD); AP and ML in the thesis' "
         "convention, −1 × hkf's)",
