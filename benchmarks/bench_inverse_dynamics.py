@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
+from hkf.coordinates import apply_knee_rollback
 from hkf.dynamics import ForcePlate, IntersegmentalPair, inverse_dynamics, joint_placements, rnea_with_wrenches
 from hkf.model import build_model
 
@@ -31,7 +32,7 @@ def squat(model, n: int):
     a = np.gradient(v, dt, axis=0)
     v = np.hstack([np.zeros((n, 6)), v])
     a = np.hstack([np.zeros((n, 6)), a])
-    model.set_knee_translation(q, v, a)
+    apply_knee_rollback(q, v, a)
     bw = model.body_weight_n
     _, ajc = joint_placements(model.pin_model, q, [model.body_joint_ids["foot"]])
     plate = ForcePlate(  # CoP under the forefoot, 8 cm below the AJC

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from hkf.cli import main as hkf_main
+from hkf.coordinates import ANKLE_TRANSLATIONS
 from hkf.dynamics import inverse_dynamics
 from hkf.io import read_mot
 from hkf.trial import load_trial
@@ -80,7 +81,7 @@ def main(argv=None):
     print(f"  knee flexion: RMS {np.sqrt(np.mean(knee_diff ** 2)):.1f}°, mean offset {knee_diff.mean():+.1f}°")
     print(f"  hip flexion: R² {np.corrcoef(hip_ours, hip_ik)[0, 1] ** 2:.3f}, "
           f"mean offset {np.mean(hip_ours - hip_ik):+.1f}° (pelvis frames differ)")
-    ankle_t = np.column_stack([named[n] for n in ("ankle_tx", "ankle_ty", "ankle_tz")])
+    ankle_t = np.column_stack([named[n] for n in ANKLE_TRANSLATIONS])
     print(f"  ankle translations (the chain's miss of the measured foot): up to {1e3 * np.abs(ankle_t).max():.0f} mm")
     print("stance moments vs OpenSim ID:")
     for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1),

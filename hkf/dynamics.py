@@ -35,7 +35,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from .model import COORDINATES, TRANSLATIONAL_COORDINATES, HkfModel
+from .coordinates import COORDINATES, JOINT_COORDINATES, JOINT_SEGMENTS, PELVIS_COORDINATES, TRANSLATIONAL_COORDINATES
+from .model import HkfModel
 
 __all__ = [
     "ForcePlate",
@@ -43,7 +44,6 @@ __all__ = [
     "IntersegmentalPair",
     "JointLoads",
     "InverseDynamicsResult",
-    "PELVIS_COORDINATES",
     "JOINT_GROUPS",
     "COP_TOLERANCE_M",
     "body_joint_map",
@@ -57,13 +57,8 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Tangent directions of the free-flyer (pelvis frame): linear, then angular.
-PELVIS_COORDINATES = ("pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_rx", "pelvis_ry", "pelvis_rz")
-#: Joint group → (distal body, its coordinates in q/v order).
-JOINT_GROUPS = {
-    group: (body, tuple(c for c in COORDINATES if c.startswith(group + "_")))
-    for group, body in (("hip", "femur"), ("knee", "tibia"), ("ankle", "foot"))
-}
+#: Joint group → (distal body, its coordinates in q/v order), from :mod:`hkf.coordinates`.
+JOINT_GROUPS = {group: (bodies[1], JOINT_COORDINATES[group]) for group, bodies in JOINT_SEGMENTS.items()}
 #: A CoP may lie this far outside a plate's corners (noise near an edge) before it is an error.
 COP_TOLERANCE_M = 0.01
 _LINEAR_DOFS = frozenset(PELVIS_COORDINATES[:3]) | frozenset(TRANSLATIONAL_COORDINATES)
@@ -510,7 +505,8 @@ class InverseDynamicsResult:
         return {"hip": self.hip, "knee": self.knee, "ankle": self.ankle}
 
     def coordinate(self, name: str) -> np.ndarray:
-        """(N,) generalized force along one coordinate (of :data:`PELVIS_COORDINATES` or COORDINATES)."""
+        """(N,) generalized force along one coordinate (of :data:`hkf.coordinates.PELVIS_COORDINATES` or
+        :data:`~hkf.coordinates.COORDINATES`)."""
         if name not in self.dof_names:
             raise KeyError(f"unknown coordinate '{name}'; known: {self.dof_names}")
         return self.tau[:, self.dof_names.index(name)]
@@ -559,7 +555,7 @@ def inverse_dynamics(
     model : the subject's :class:`~hkf.model.HkfModel`.
     q, v, a : (N, 20), (N, 19), (N, 19) as in ``docs/design.md`` (v, a of the
         free-flyer in the pelvis frame; ``knee_anterior`` set from the flexion,
-        :meth:`~hkf.model.HkfModel.set_knee_translation`).
+        :func:`hkf.coordinates.apply_knee_rollback`).
     wrenches : lab-frame :class:`ForcePlate` (``body=None`` assigns foot or
         tibia per frame, :func:`assign_force_plate`), :class:`PointForce`,
         :class:`IntersegmentalPair` on the bodies pelvis, femur, tibia, foot.

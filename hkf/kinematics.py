@@ -65,17 +65,16 @@ from hkf.frames import (
 )
 from hkf.errors import HkfError
 from hkf.io import MarkerData, TimeSeries, read_osim
-# JOINT_NAMES: the 13 joints after the free-flyer, q[7:20] / v[6:19] order (docs/design.md);
-# KNEE_ANTERIOR_PER_RAD: rollback law knee_anterior = 0.03 m · θ/π (SPEC §2).
-from hkf.model import JOINT_NAMES, KNEE_ANTERIOR_PER_RAD
+from hkf.coordinates import (
+    ANKLE_FRAME_JOINT, ANKLE_TRANSLATIONS, BODY_LINKS, COORDINATES, FLEXION_SIGN, JOINT_CENTRE_COORDINATES, JOINT_SEGMENTS, JOINTS,
+    KNEE_TRANSLATION, NQ, NV, PELVIS_Q_LABELS, Q_INDEX, ROTATIONAL_COORDINATES, TRANSLATIONAL_COORDINATES, V_INDEX,
+    apply_knee_rollback,
+)
 from hkf.urdf_gen.subject import Subject
 
 __all__ = [
-    "JOINT_NAMES",
-    "ROTATION_NAMES",
     "SEGMENTS",
     "LANDMARK_SEGMENT",
-    "KNEE_ANTERIOR_PER_RAD",
     "MarkerError",
     "MarkerSetError",
     "MarkerSet",
@@ -117,9 +116,8 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: The 9 rotational coordinates, in the column order of :func:`joint_angles`.
-ROTATION_NAMES = tuple(n for n in JOINT_NAMES if n not in ("knee_anterior", "ankle_tx", "ankle_ty", "ankle_tz"))
-SEGMENTS = ("pelvis", "femur", "tibia", "foot")
+#: The segments that carry marker clusters: the model's rigid bodies.
+SEGMENTS = BODY_LINKS
 #: Segment that carries each landmark.
 LANDMARK_SEGMENT = {
     "r_asis": "pelvis", "l_asis": "pelvis", "mid_psis": "pelvis",
@@ -129,16 +127,6 @@ LANDMARK_SEGMENT = {
     "patella": "tibia",  # static pose only: places a functional knee axis' centre (functional_axis)
 }
 
-_Q = {name: 7 + i for i, name in enumerate(JOINT_NAMES)}  # index in q
-_V = {name: 6 + i for i, name in enumerate(JOINT_NAMES)}  # index in v
-# (kind, axis) of each joint in its parent-joint frame, docs/design.md
-_JOINT_MOTION = {
-    "hip_flexion": ("R", (0, 0, 1)), "hip_adduction": ("R", (1, 0, 0)), "hip_rotation": ("R", (0, 1, 0)),
-    "knee_flexion": ("R", (0, 0, -1)), "knee_adduction": ("R", (1, 0, 0)), "knee_rotation": ("R", (0, 1, 0)),
-    "knee_anterior": ("P", (1, 0, 0)),
-    "ankle_tx": ("P", (1, 0, 0)), "ankle_ty": ("P", (0, 1, 0)), "ankle_tz": ("P", (0, 0, 1)),
-    "ankle_flexion": ("R", (0, 0, 1)), "ankle_adduction": ("R", (1, 0, 0)), "ankle_rotation": ("R", (0, 1, 0)),
-}
 _HJC_METHODS = {
     "harrington2007": "Harrington et al. 2007 regression from pelvis width and depth",
     "bell1990": "Bell et al. 1990 regression from pelvis width",
@@ -604,7 +592,6 @@ class JointCentre:
     width: float | None = None
 
 
-_JOINT_SEGMENTS = {"hip": ("pelvis", "femur"), "knee": ("femur", "tibia"), "ankle": ("tibia", "foot")}
 #: Landmarks on the lateral (+) and medial (-) side of each functional axis (virtual when the set has none).
 AXIS_LANDMARKS = {"knee": ("lat_epicondyle", "med_epicondyle"), "ankle": ("lat_malleolus", "med_malleolus")}
 #: Rules placing the centre on a functional axis (:func:`functional_axis`), per joint; the first is the default.
@@ -663,7 +650,7 @@ def _prepare(trial: MarkerData, labels, cutoff: float | None, max_gap: int) -> M
 def _functional_poses(trial: MarkerData, static: MarkerData, markerset: MarkerSet, joint: str,
                       cutoff: float | None, max_gap: int, max_cluster_rms: float) -> tuple[Pose, Pose]:
     """Proximal and distal cluster poses of a joint over a trial, in the static trial's cluster frames."""
-    prox, dist = _JOINT_SEGMENTS[joint]
+    prox, dist = JOINT_SEGMENTS[joint]
     refs = _cluster_reference(static, markerset, (prox, dist), max_gap)
     trial = _prepare(trial, markerset.clusters[prox] + markerset.clusters[dist], cutoff, max_gap)
     fits = _cluster_fits(trial, markerset, refs, (prox, dist), max_cluster_rms)
@@ -752,7 +739,7 @@ def functional_axis(
              - _static_mean(static, markerset, "l_asis", "the axis' lateral direction", max_gap))
     n = n if n[:3] @ right > 0 else -n
     rms = float(np.sqrt(np.mean(placed.residual**2)))
-    prox, dist = _JOINT_SEGMENTS[joint]
+    prox, dist = JOINT_SEGMENTS[joint]
     method = (f"SARA axis (Ehrig et al. 2007) {prox}–{dist} on {trial.source}; centre the point of the axis "
               f"{rule} in the static pose; width {width * 1e3:.1f} mm"
               f"{' (default)' if width == DEFAULT_WIDTH[joint] else ''}; RMS residual {rms * 1e3:.1f} mm")
@@ -1283,19 +1270,23 @@ def _relative(proximal: Pose, distal: Pose) -> np.ndarray:
 
 
 def joint_angles(poses: SegmentPoses, *, unwrap: bool = True) -> np.ndarray:
-    """The 9 rotational coordinates (rad), columns in :data:`ROTATION_NAMES` order.
+    """The 9 rotational coordinates (rad), columns in :data:`hkf.coordinates.ROTATIONAL_COORDINATES` order.
 
     Z-X-Y Cardan angles (Eq 5.9, :func:`cardan_zxy`) of pelvis→femur,
-    femur→tibia and tibia→foot (the ankle-side tibia frame ``tibia_distal`` where
-    the knee was aligned); knee_flexion = -θz (its axis is -z).
-    With ``unwrap`` each column is made continuous in time (``np.unwrap``).
+    femur→tibia and tibia→foot (:data:`~hkf.coordinates.JOINT_SEGMENTS`; for the ankle the
+    ankle-side tibia frame ``tibia_distal`` where the knee was aligned); each flexion is
+    :data:`~hkf.coordinates.FLEXION_SIGN` × θz (knee_flexion = −θz, its axis is −z). With
+    ``unwrap`` each column is made continuous in time (``np.unwrap``).
     """
+    def proximal_pose(joint: str, proximal: str) -> Pose:
+        if joint == "ankle" and poses.tibia_distal is not None:
+            return poses.tibia_distal
+        return getattr(poses, proximal)
+
     angles = np.concatenate([
-        cardan_zxy(_relative(poses.pelvis, poses.femur)),
-        cardan_zxy(_relative(poses.femur, poses.tibia)),
-        cardan_zxy(_relative(poses.tibia if poses.tibia_distal is None else poses.tibia_distal, poses.foot)),
+        cardan_zxy(_relative(proximal_pose(joint, proximal), getattr(poses, distal))) * [FLEXION_SIGN[joint], 1.0, 1.0]
+        for joint, (proximal, distal) in JOINT_SEGMENTS.items()
     ], axis=1)
-    angles[:, 3] *= -1.0
     return np.unwrap(angles, axis=0) if unwrap else angles
 
 
@@ -1346,37 +1337,39 @@ class _Chain:
 
 def _chain(model: pin.Model) -> _Chain:
     """Check the model against docs/design.md and read its joint-centre offsets."""
-    if model.nq != 20 or model.nv != 19 or model.joints[1].shortname() != "JointModelFreeFlyer":
-        raise ValueError(f"model has nq={model.nq}, nv={model.nv}; docs/design.md needs a free-flyer and 13 joints")
+    if model.nq != NQ or model.nv != NV or model.joints[1].shortname() != "JointModelFreeFlyer":
+        raise ValueError(f"model has nq={model.nq}, nv={model.nv}; hkf.coordinates needs a free-flyer and "
+                         f"{len(JOINTS)} joints")
     q = pin.neutral(model)
-    values = 0.1 + 0.01 * np.arange(len(JOINT_NAMES))
+    values = 0.1 + 0.01 * np.arange(len(JOINTS))
     q[7:] = values
     data = model.createData()
     pin.forwardKinematics(model, data, q)
     parent = 1
-    for name, value in zip(JOINT_NAMES, values):
+    centres = set(JOINT_CENTRE_COORDINATES.values())
+    for joint, value in zip(JOINTS, values):
+        name = joint.name
         if not model.existJointName(name):
-            raise ValueError(f"model has no joint {name!r} (docs/design.md)")
+            raise ValueError(f"model has no joint {name!r} (hkf.coordinates)")
         jid = model.getJointId(name)
-        if model.parents[jid] != parent or model.idx_qs[jid] != _Q[name] or model.idx_vs[jid] != _V[name]:
-            raise ValueError(f"model joint {name!r} is not at q[{_Q[name]}] after joint {model.names[parent]!r}")
+        if model.parents[jid] != parent or model.idx_qs[jid] != Q_INDEX[name] or model.idx_vs[jid] != V_INDEX[name]:
+            raise ValueError(f"model joint {name!r} is not at q[{Q_INDEX[name]}] after joint {model.names[parent]!r}")
         placement = model.jointPlacements[jid]
-        if (name != "ankle_flexion" and not np.allclose(placement.rotation, np.eye(3), atol=1e-12)) or (
-            name not in ("hip_flexion", "knee_flexion", "ankle_tx") and np.linalg.norm(placement.translation) > 1e-12
+        if (name != ANKLE_FRAME_JOINT and not np.allclose(placement.rotation, np.eye(3), atol=1e-12)) or (
+            name not in centres and np.linalg.norm(placement.translation) > 1e-12
         ):
             raise ValueError(f"model joint {name!r} has a placement that docs/design.md does not allow")
-        kind, axis = _JOINT_MOTION[name]
+        axis = np.array(joint.axis, float)
         motion = placement.inverse() * data.liMi[jid]
-        expected_r = pin.exp3(value * np.array(axis, float)) if kind == "R" else np.eye(3)
-        expected_p = value * np.array(axis, float) if kind == "P" else np.zeros(3)
+        expected_r = pin.exp3(value * axis) if joint.kind == "revolute" else np.eye(3)
+        expected_p = value * axis if joint.kind == "prismatic" else np.zeros(3)
         if not (np.allclose(motion.rotation, expected_r, atol=1e-9)
                 and np.allclose(motion.translation, expected_p, atol=1e-9)):
-            raise ValueError(f"model joint {name!r} is not {'revolute' if kind == 'R' else 'prismatic'} "
-                             f"along {axis} as docs/design.md says")
+            raise ValueError(f"model joint {name!r} is not {joint.kind} along {joint.axis} as hkf.coordinates says")
         parent = jid
-    offsets = [model.jointPlacements[model.getJointId(n)].translation.copy()
-               for n in ("hip_flexion", "knee_flexion", "ankle_tx")]
-    return _Chain(*offsets, model.jointPlacements[model.getJointId("ankle_flexion")].rotation.copy())
+    offsets = [model.jointPlacements[model.getJointId(JOINT_CENTRE_COORDINATES[j])].translation.copy()
+               for j in ("hip", "knee", "ankle")]
+    return _Chain(*offsets, model.jointPlacements[model.getJointId(ANKLE_FRAME_JOINT)].rotation.copy())
 
 
 def _continuous_quaternions(rotation: np.ndarray) -> np.ndarray:
@@ -1393,7 +1386,8 @@ def model_coordinates(poses: SegmentPoses, model, *, unwrap: bool = True) -> np.
     - q[0:3], q[3:7]: pelvis free-flyer, position of mid-ASIS in the lab (m)
       and orientation quaternion (x, y, z, w).
     - hip, knee, ankle rotations: :func:`joint_angles`.
-    - knee_anterior = KNEE_ANTERIOR_PER_RAD · knee_flexion (SPEC §2 rollback law).
+    - knee_anterior from knee_flexion by the rollback law
+      (:func:`hkf.coordinates.apply_knee_rollback`, SPEC §2).
     - ankle_tx/ty/tz: the foot's measured AJC minus the AJC that the chain
       above it places (model HJC in the pelvis, KJC in the femur, rollback,
       AJC in the tibia), along the tibia axes. With these the model's foot
@@ -1417,15 +1411,15 @@ def model_coordinates(poses: SegmentPoses, model, *, unwrap: bool = True) -> np.
     q = np.zeros((len(poses.time), pm.nq))
     q[:, 0:3] = poses.pelvis.origin
     q[:, 3:7] = _continuous_quaternions(poses.pelvis.rotation)
-    for name, column in zip(ROTATION_NAMES, joint_angles(poses, unwrap=unwrap).T):
-        q[:, _Q[name]] = column
-    q[:, _Q["knee_anterior"]] = KNEE_ANTERIOR_PER_RAD * q[:, _Q["knee_flexion"]]
+    for name, column in zip(ROTATIONAL_COORDINATES, joint_angles(poses, unwrap=unwrap).T):
+        q[:, Q_INDEX[name]] = column
+    apply_knee_rollback(q)
     r_t = poses.tibia.rotation
-    ajc_chain = (
+    ajc_chain = (  # knee_anterior slides along the tibia's x axis
         poses.pelvis.origin + poses.pelvis.rotation @ chain.hjc + poses.femur.rotation @ chain.kjc
-        + r_t[:, :, 0] * q[:, _Q["knee_anterior"], None] + r_t @ chain.ajc
+        + r_t[:, :, 0] * q[:, Q_INDEX[KNEE_TRANSLATION], None] + r_t @ chain.ajc
     )
-    q[:, _Q["ankle_tx"]:_Q["ankle_tz"] + 1] = np.einsum("fji,fj->fi", r_t, poses.foot.origin - ajc_chain)
+    q[:, [Q_INDEX[n] for n in ANKLE_TRANSLATIONS]] = np.einsum("fji,fj->fi", r_t, poses.foot.origin - ajc_chain)
     return q
 
 
@@ -1464,12 +1458,8 @@ def tangent_derivatives(model, q: np.ndarray, rate: float) -> tuple[np.ndarray, 
     v[0] = (4 * diff(0, 1) - diff(0, 2)) / (2 * h)
     v[-1] = (4 * diff(n - 2, n - 1) - diff(n - 3, n - 1)) / (2 * h)
     a = np.gradient(v, h, axis=0, edge_order=2)
-    for x in (v, a):
-        x[:, _V["knee_anterior"]] = KNEE_ANTERIOR_PER_RAD * x[:, _V["knee_flexion"]]
+    apply_knee_rollback(None, v, a)
     return v, a
-
-
-_PRISMATIC = ("knee_anterior", "ankle_tx", "ankle_ty", "ankle_tz")
 
 
 @dataclass(frozen=True)
@@ -1484,7 +1474,7 @@ class ModelKinematics:
         Hz.
     q : ndarray, shape (F, 20)
         Configuration (free-flyer position m, quaternion x y z w, then
-        :data:`JOINT_NAMES` in rad or m).
+        :data:`hkf.coordinates.COORDINATES` in rad or m).
     v, a : ndarray, shape (F, 19)
         Tangent-space velocities and accelerations (:func:`tangent_derivatives`).
     poses : SegmentPoses
@@ -1504,18 +1494,17 @@ class ModelKinematics:
     def coordinates(self, degrees: bool = True) -> dict[str, np.ndarray]:
         """The 13 joint coordinates by name (F,): rotations in degrees (or rad), translations in m."""
         scale = 180.0 / np.pi if degrees else 1.0
-        return {n: self.q[:, _Q[n]] * (1.0 if n in _PRISMATIC else scale) for n in JOINT_NAMES}
+        return {n: self.q[:, Q_INDEX[n]] * (1.0 if n in TRANSLATIONAL_COORDINATES else scale) for n in COORDINATES}
 
     def to_series(self) -> TimeSeries:
         """Pelvis pose and joint coordinates as a table in degrees (for :func:`hkf.io.write_sto`)."""
-        pelvis = ("pelvis_tx", "pelvis_ty", "pelvis_tz", "pelvis_qx", "pelvis_qy", "pelvis_qz", "pelvis_qw")
         named = self.coordinates(degrees=True)
         return TimeSeries(
             time=self.time,
-            labels=pelvis + JOINT_NAMES,
-            data=np.column_stack([self.q[:, :7]] + [named[n] for n in JOINT_NAMES]),
+            labels=PELVIS_Q_LABELS + COORDINATES,
+            data=np.column_stack([self.q[:, :len(PELVIS_Q_LABELS)]] + [named[n] for n in COORDINATES]),
             rate=self.rate,
-            units=("m",) * 3 + ("",) * 4 + tuple("m" if n in _PRISMATIC else "deg" for n in JOINT_NAMES),
+            units=("m",) * 3 + ("",) * 4 + tuple("m" if n in TRANSLATIONAL_COORDINATES else "deg" for n in COORDINATES),
             in_degrees=True,
             header={f"hkf_{key}": value for key, value in self.methods.items()},
             name="hkf_coordinates",

@@ -1,11 +1,8 @@
 """The fixed model of one subject: Pinocchio model, muscle geometry, subject data.
 
 :class:`HkfModel` is what stays fixed across frames (Pinocchio's *model*); the
-algorithms take it plus per-frame arrays. Configuration layout (SPEC §2,
-``docs/design.md``): q[0:7] pelvis pose on the free-flyer (mid-ASIS position in
-the lab, quaternion x, y, z, w), q[7:20] the 13 joint coordinates in
-:data:`COORDINATES` order (rad or m); v[0:6] the free-flyer velocity in the
-pelvis frame (linear, angular), v[6:19] the coordinate rates.
+algorithms take it plus per-frame arrays. The configuration
+layout (q, v, joints, the knee rollback law) is :mod:`hkf.coordinates`.
 """
 
 from __future__ import annotations
@@ -17,20 +14,19 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .coordinates import (
+    BODY_LINKS, COORDINATES, JOINTS, KNEE_TRANSLATION, NQ, NV, Q_INDEX, ROTATIONAL_COORDINATES, V_INDEX,
+    apply_knee_rollback,
+)
 from .urdf_gen.build import build_model_spec
 from .urdf_gen.spec import ModelSpec, sidecar_path
 from .urdf_gen.subject import Subject
-from .urdf_gen.urdf import BODY_LINKS, JOINT_NAMES, KNEE_ANTERIOR_PER_RAD, JOINTS, urdf_xml
+from .urdf_gen.urdf import urdf_xml
 
 log = logging.getLogger(__name__)
 
 GRAVITY = np.array([0.0, -9.81, 0.0])  # m/s², lab frame Y up (SPEC §1)
 STANDARD_GRAVITY = 9.81
-COORDINATES = JOINT_NAMES
-ROTATIONAL_COORDINATES = tuple(j[0] for j in JOINTS if j[1] == "revolute")
-TRANSLATIONAL_COORDINATES = tuple(j[0] for j in JOINTS if j[1] == "prismatic")
-NQ, NV = 7 + len(COORDINATES), 6 + len(COORDINATES)
-_LIMITS = {j[0]: (j[5], j[6]) for j in JOINTS}  # degrees for revolute, m for prismatic
 
 
 @dataclass
@@ -44,7 +40,8 @@ class HkfModel:
     urdf_path : file it was loaded from, or None when built in memory.
     body_frame_ids : body name → Pinocchio frame id (pelvis, femur, tibia, foot).
     body_joint_ids : body name → id of the joint whose frame is the body frame.
-    q_index, v_index : coordinate name → index in q / v.
+    q_index, v_index : coordinate name → index in q / v (:data:`hkf.coordinates.Q_INDEX`,
+        :data:`~hkf.coordinates.V_INDEX`, checked against the Pinocchio model).
     """
 
     pin_model: pin.Model
@@ -75,6 +72,8 @@ class HkfModel:
         joint_ids = {b: model.frames[f].parentJoint for b, f in frame_ids.items()}
         q_index = {n: model.idx_qs[model.getJointId(n)] for n in COORDINATES}
         v_index = {n: model.idx_vs[model.getJointId(n)] for n in COORDINATES}
+        if q_index != Q_INDEX or v_index != V_INDEX:
+            raise ValueError(f"{where}: joints are not in the q/v order of hkf.coordinates")
         return cls(model, spec, urdf_path, frame_ids, joint_ids, q_index, v_index)
 
     # --- subject -------------------------------------------------------------
@@ -113,14 +112,16 @@ class HkfModel:
             ``degrees`` else rad; translations always in m.
         pelvis_position_m : (3,) or (frames, 3) mid-ASIS in the lab (default 0).
         pelvis_quaternion_xyzw : (4,) or (frames, 4) pelvis orientation (default identity).
-        knee_translation_from_flexion : set ``knee_anterior`` = 0.03 m·θ/π from
-            ``knee_flexion`` (SPEC §2); passing ``knee_anterior`` as well is an error.
+        knee_translation_from_flexion : set ``knee_anterior`` from ``knee_flexion`` by the
+            rollback law (:func:`hkf.coordinates.apply_knee_rollback`); passing
+            ``knee_anterior`` as well is an error.
         """
         unknown = set(coordinates) - set(COORDINATES)
         if unknown:
             raise KeyError(f"unknown coordinates {sorted(unknown)}; known: {COORDINATES}")
-        if knee_translation_from_flexion and "knee_anterior" in coordinates:
-            raise ValueError("knee_anterior is set from knee_flexion; pass knee_translation_from_flexion=False to give it")
+        if knee_translation_from_flexion and KNEE_TRANSLATION in coordinates:
+            raise ValueError(f"{KNEE_TRANSLATION} is set from knee_flexion; pass knee_translation_from_flexion=False "
+                             "to give it")
         arrays = {k: np.asarray(v, float) for k, v in coordinates.items()}
         try:
             shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
@@ -133,7 +134,7 @@ class HkfModel:
             rad = np.radians(value) if degrees and name in ROTATIONAL_COORDINATES else value
             q[..., self.q_index[name]] = rad
         if knee_translation_from_flexion:
-            q[..., self.q_index["knee_anterior"]] = KNEE_ANTERIOR_PER_RAD * q[..., self.q_index["knee_flexion"]]
+            apply_knee_rollback(q)
         if pelvis_position_m is not None:
             q[..., 0:3] = pelvis_position_m
         if pelvis_quaternion_xyzw is not None:
@@ -164,25 +165,15 @@ class HkfModel:
             out[name] = np.degrees(value) if degrees and name in ROTATIONAL_COORDINATES else value.copy()
         return out
 
-    def set_knee_translation(self, q: np.ndarray, v: np.ndarray | None = None, a: np.ndarray | None = None) -> None:
-        """Set ``knee_anterior`` q, v, a in place from knee flexion by the chain rule (SPEC §2)."""
-        iq, ivf, iva = self.q_index["knee_flexion"], self.v_index["knee_flexion"], self.v_index["knee_anterior"]
-        q[..., self.q_index["knee_anterior"]] = KNEE_ANTERIOR_PER_RAD * q[..., iq]
-        if v is not None:
-            v[..., iva] = KNEE_ANTERIOR_PER_RAD * v[..., ivf]
-        if a is not None:
-            a[..., iva] = KNEE_ANTERIOR_PER_RAD * a[..., ivf]
-
     def limit_violations(self, q: np.ndarray) -> dict:
         """Coordinates outside their documented limits → frame indices (validation, never clamping)."""
         q = np.atleast_2d(q)
         out = {}
-        for name, (lo, hi) in _LIMITS.items():
-            if name in ROTATIONAL_COORDINATES:
-                lo, hi = np.radians(lo), np.radians(hi)
-            bad = np.flatnonzero((q[:, self.q_index[name]] < lo - 1e-12) | (q[:, self.q_index[name]] > hi + 1e-12))
+        for joint in JOINTS:
+            value = q[:, self.q_index[joint.name]]
+            bad = np.flatnonzero((value < joint.lower - 1e-12) | (value > joint.upper + 1e-12))
             if bad.size:
-                out[name] = bad
+                out[joint.name] = bad
         return out
 
 

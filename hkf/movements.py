@@ -95,6 +95,7 @@ from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
 from .contact import POSTURES as CONTACT_POSTURES
+from .coordinates import BODY_LINKS
 from .contact import NormativeContact, check_posture, normative_contact
 from .dynamics import ForcePlate, joint_placements
 from .kinematics import cardan_zxy, tangent_derivatives
@@ -340,7 +341,7 @@ def _profile(n_quiet: int, n_descent: int, n_static: int, n_ascent: int) -> np.n
 class _Chain:
     """Body poses of the leg for given knee/ankle flexion, pelvis at the origin, every other coordinate 0."""
 
-    BODIES = ("femur", "tibia", "foot")
+    BODIES = BODY_LINKS[1:]  # the distal bodies of hip, knee, ankle
 
     def __init__(self, model):
         self.model = model

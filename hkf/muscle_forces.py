@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import ROTATIONAL_COORDINATES, HkfModel
+from .coordinates import ROTATIONAL_COORDINATES
+from .model import HkfModel
 from .muscles import moment_arms as compute_moment_arms
 from .optimization import ReserveReport, StaticOptimizationResult, solve_static_optimization
 

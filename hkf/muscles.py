@@ -33,12 +33,12 @@ import pinocchio as pin
 import scipy.sparse as sp
 from scipy.interpolate import CubicSpline
 
-from .model import TRANSLATIONAL_COORDINATES, HkfModel
+from .coordinates import BODY_LINKS, JOINT_COORDINATES, TRANSLATIONAL_COORDINATES
+from .model import HkfModel
 
 log = logging.getLogger(__name__)
 
 BODY_INDEX = {"pelvis": 0, "femur": 1, "tibia": 2, "foot": 3, "patella": 4}
-_RIGID_BODIES = ("pelvis", "femur", "tibia", "foot")
 _PROXIMAL_OF_KNEE = {0, 1}  # pelvis, femur
 
 
@@ -221,7 +221,7 @@ def _body_poses(model: HkfModel, q: np.ndarray, jacobians: bool):
     R = np.empty((F, 4, 3, 3))
     o = np.empty((F, 4, 3))
     J = np.empty((F, 4, 6, pm.nv)) if jacobians else None
-    ids = [model.body_frame_ids[b] for b in _RIGID_BODIES]
+    ids = [model.body_frame_ids[b] for b in BODY_LINKS]
     for f in range(F):
         if jacobians:
             pin.computeJointJacobians(pm, data, q[f])
@@ -512,7 +512,7 @@ def _moment_arms(model: HkfModel, q: np.ndarray, return_lengths: bool, through_t
         Jt = J[:, 2]  # tibia, LOCAL_WORLD_ALIGNED at its origin
         tendon = np.einsum("fi,fij->fj", u, Jt[:, :3]) + np.einsum("fi,fij->fj", np.cross(tt - o[:, 2], u), Jt[:, 3:])
         ratio = patellar_tendon_ratio(arms[:, ext, model.v_index["knee_flexion"]], tendon[:, model.v_index["knee_flexion"]])
-        cols = [model.v_index[c] for c in ("knee_adduction", "knee_rotation", "knee_anterior")]
+        cols = [model.v_index[c] for c in JOINT_COORDINATES["knee"] if c != "knee_flexion"]
         arms[:, ext[:, None], cols] = ratio[:, :, None] * tendon[:, None, cols]
     if return_lengths:
         return arms, _per_element(paths, seg_len)

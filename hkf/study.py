@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .coordinates import TRANSLATIONAL_COORDINATES
 from .dynamics import InverseDynamicsResult, inverse_dynamics
 from .io import TimeSeries, write_csv, write_sto
 from .model import HkfModel
@@ -310,13 +311,13 @@ def _series(result: TrialResult, c: ConditionResult) -> TimeSeries:
     for name, value in model.coordinates_from_q(result.q, degrees=True).items():
         cols.append(value)
         labels.append(name)
-        units.append("m" if name in ("knee_anterior", "ankle_tx", "ankle_ty", "ankle_tz") else "deg")
+        units.append("m" if name in TRANSLATIONAL_COORDINATES else "deg")
     for group in ("hip", "knee", "ankle"):
         j = getattr(c.loads, group)
         jp = getattr(pct, group)
         for k, coord in enumerate(j.coordinates):
             cols += [j.generalized[:, k], jp.generalized[:, k]]
-            rot = coord not in ("knee_anterior", "ankle_tx", "ankle_ty", "ankle_tz")
+            rot = coord not in TRANSLATIONAL_COORDINATES
             labels += [f"{coord}_moment" if rot else f"{coord}_force", f"{coord}_{'moment_bwht' if rot else 'force_bw'}"]
             units += ["N·m" if rot else "N", "%BW·HT" if rot else "%BW"]
     t = c.tibial

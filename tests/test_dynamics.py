@@ -19,7 +19,8 @@ from hkf.dynamics import (
     inverse_dynamics,
     rnea_with_wrenches,
 )
-from hkf.model import COORDINATES, GRAVITY, build_model
+from hkf.coordinates import COORDINATES
+from hkf.model import GRAVITY, build_model
 
 RTOL = 1e-8
 N = 12

@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from hkf import io
 from hkf import kinematics as K
+from hkf.coordinates import ROTATIONAL_COORDINATES
 from hkf.errors import HkfError
 
 RATE = 100.0
@@ -229,7 +230,7 @@ def test_virtual_landmarks_give_the_appendix_f_frames_and_the_hinge_angles(hinge
     poses = K.segment_poses(walk, cal)
     assert "lat_epicondyle" in poses.methods["reconstructed"] and "lat_malleolus" in poses.methods["reconstructed"]
     angles = np.degrees(K.joint_angles(poses))[20:-20]  # away from the filter's ends
-    names = list(K.ROTATION_NAMES)
+    names = list(ROTATIONAL_COORDINATES)
     tibia_z = unit(ANKLE_AXIS - (ANKLE_AXIS @ DOWN) * DOWN)  # D = Rz(-flexion) Ry(torsion)
     torsion = np.degrees(np.arctan2(np.cross(KNEE_AXIS, tibia_z) @ -DOWN, KNEE_AXIS @ tibia_z))
     err = angles[:, names.index("knee_flexion")] - np.degrees(flexion[20:-20])

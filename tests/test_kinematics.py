@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from hkf import io
 from hkf import kinematics as K
+from hkf.coordinates import COORDINATES, JOINTS, KNEE_ANTERIOR_PER_RAD, ROTATIONAL_COORDINATES
 
 RATE = 100.0
 log = logging.getLogger(__name__)
@@ -31,8 +32,8 @@ def design_model(hjc, kjc, ajc):
     model.gravity = pin.Motion(np.array([0.0, -9.81, 0.0]), np.zeros(3))
     parent = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root_joint")
     model.appendBodyToJoint(parent, pin.Inertia.FromBox(10.0, 0.15, 0.2, 0.3), pin.SE3.Identity())
-    for name in K.JOINT_NAMES:
-        kind, axis = K._JOINT_MOTION[name]
+    for j in JOINTS:
+        name, kind, axis = j.name, "R" if j.kind == "revolute" else "P", j.axis
         jm = pin.JointModelRevoluteUnaligned(np.array(axis, float)) if axis == (0, 0, -1) else joint[kind, axis]()
         placement = pin.SE3(np.eye(3), np.asarray(offsets.get(name, np.zeros(3)), float))
         parent = model.addJoint(parent, jm, placement, name)
@@ -104,10 +105,10 @@ def smooth_trajectory(model, n, rng):
     q[:, 3:7] = Rotation.from_rotvec(np.array([0.1, 0.8, -0.1]) + wave(3, 0.4)).as_quat()
     lo = np.radians([-20, -20, -30, 5, -8, -20, 0, 0, 0, -30, -15, -20])
     hi = np.radians([100, 20, 30, 150, 8, 20, 0, 0, 0, 30, 15, 20])
-    rot = [i for i, n_ in enumerate(K.JOINT_NAMES) if n_ != "knee_anterior"]
+    rot = [i for i, n_ in enumerate(COORDINATES) if n_ != "knee_anterior"]
     q[:, [7 + i for i in rot]] = (lo + hi) / 2 + wave(12, (hi - lo) / 2)
     q[:, 7 + 7:7 + 10] = wave(3, 0.01)  # ankle translations, m
-    q[:, 7 + 6] = K.KNEE_ANTERIOR_PER_RAD * q[:, 7 + 3]
+    q[:, 7 + 6] = KNEE_ANTERIOR_PER_RAD * q[:, 7 + 3]
     return q
 
 
@@ -150,7 +151,7 @@ def test_knee_alignment_turns_the_tibia_once_to_the_model_reference(synthetic):
     np.testing.assert_allclose(turn, np.broadcast_to(turn[0], turn.shape), atol=1e-12)  # one rotation for the trial
     np.testing.assert_allclose(turn[0] @ turn[0].T, np.eye(3), atol=1e-12)
     before, after = K.joint_angles(measured_static), K.joint_angles(aligned_static)
-    knee = [K.ROTATION_NAMES.index(n) for n in ("knee_flexion", "knee_adduction", "knee_rotation")]
+    knee = [ROTATIONAL_COORDINATES.index(n) for n in ("knee_flexion", "knee_adduction", "knee_rotation")]
     np.testing.assert_allclose(after[:, knee[1]], reference["knee_adduction"], atol=1e-9)
     np.testing.assert_allclose(after[:, knee[2]], reference["knee_rotation"], atol=1e-9)
     np.testing.assert_allclose(after[:, knee[0]], before[:, knee[0]], atol=1e-9)
@@ -288,7 +289,7 @@ def test_knee_score_on_a_flexion_trial_is_placed_on_the_axis_at_the_epicondyles(
     rng = np.random.default_rng(11)
     t = np.arange(600) / RATE
     q = np.tile(static_configuration(design), (len(t), 1))
-    q[:, 7 + K.JOINT_NAMES.index("knee_flexion")] = np.radians(45) * (1 - np.cos(2 * np.pi * 0.5 * t))
+    q[:, 7 + COORDINATES.index("knee_flexion")] = np.radians(45) * (1 - np.cos(2 * np.pi * 0.5 * t))
     clusters = [lab for body in BODY_MARKERS.values() for lab in body if lab not in STATIC_ONLY]
     trial = markers_on_model(design, q, clusters, markers=BODY_MARKERS)
     trial = trial.replace_data(trial.data + rng.normal(scale=1e-3, size=trial.data.shape))
@@ -435,7 +436,7 @@ def test_osim_hip_centre_carries_the_models_hip_into_the_static_trial(synthetic,
 def test_tangent_derivatives_exact_for_constant_twist(synthetic):
     model = synthetic[0]
     v0 = np.random.default_rng(2).normal(size=model.nv)
-    v0[12] = K.KNEE_ANTERIOR_PER_RAD * v0[9]
+    v0[12] = KNEE_ANTERIOR_PER_RAD * v0[9]
     q0 = pin.neutral(model)
     q = np.array([pin.integrate(model, q0, v0 * k / RATE) for k in range(40)])
     v, a = K.tangent_derivatives(model, q, RATE)
@@ -563,8 +564,8 @@ def test_trial_file_with_functional_hip_and_knee_trials(tmp_path):
         q = np.tile(static_configuration(design), (len(joint_angles["t"]), 1))
         for name, values in joint_angles.items():
             if name != "t":
-                q[:, 7 + K.JOINT_NAMES.index(name)] = values
-        q[:, 7 + K.JOINT_NAMES.index("knee_anterior")] = 0.0  # a fixed centre for SCoRE to find
+                q[:, 7 + COORDINATES.index(name)] = values
+        q[:, 7 + COORDINATES.index("knee_anterior")] = 0.0  # a fixed centre for SCoRE to find
         return markers_on_model(design, q, clusters, markers=BODY_MARKERS)
 
     t = np.arange(400) / RATE
@@ -594,7 +595,7 @@ def test_trial_file_with_functional_hip_and_knee_trials(tmp_path):
         np.testing.assert_allclose(pm.jointPlacements[pm.getJointId(joint)].translation, expected, atol=1e-6)
     # 40 Hz low-pass of a <1.2 Hz motion sampled at 100 Hz: the coordinates come back within
     # 0.5 mrad and 0.1 mm (measured 0.24 mrad, 0.03 mm)
-    q, rotations = trial.kinematics.q[10:-10, 7:], [i for i, n in enumerate(K.JOINT_NAMES) if n in K.ROTATION_NAMES]
+    q, rotations = trial.kinematics.q[10:-10, 7:], [i for i, n in enumerate(COORDINATES) if n in ROTATIONAL_COORDINATES]
     translations = [i for i in range(13) if i not in rotations]
     np.testing.assert_allclose(q[:, rotations], q_true[10:-10, 7:][:, rotations], atol=5e-4)
     np.testing.assert_allclose(q[:, translations], q_true[10:-10, 7:][:, translations], atol=1e-4)

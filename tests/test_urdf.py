@@ -6,11 +6,11 @@ import pytest
 import yourdfpy
 
 from hkf.cli import main
-from hkf.model import COORDINATES, build_model, load_model
+from hkf.coordinates import COORDINATES, KNEE_ANTERIOR_PER_RAD
+from hkf.model import build_model, load_model
 from hkf.modeldata import load_landmarks
 from hkf.urdf_gen.build import build_model_spec
 from hkf.urdf_gen.subject import Subject, SubjectError
-from hkf.urdf_gen.urdf import KNEE_ANTERIOR_PER_RAD
 
 EXPECTED_AXES = {
     "hip_flexion": (0, 0, 1), "hip_adduction": (1, 0, 0), "hip_rotation": (0, 1, 0),

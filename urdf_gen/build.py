@@ -10,7 +10,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..modeldata import load_de_leva, load_landmarks, load_muscle_set, load_patella_table, load_wrap_surfaces
-from .geometry import BODIES, SEGMENT_BODY, segment_frames, to_body, zxy_angles
+from ..coordinates import BODY_LINKS, FLEXION_SIGN, JOINT_CENTRE_COORDINATES, JOINT_ROTATIONS, JOINT_SEGMENTS
+from .geometry import SEGMENT_BODY, segment_frames, to_body, zxy_angles
 from .inertia import de_leva_inertia
 from .scaling import anthropometric_scale_factors, fit_segments
 from .spec import ModelSpec, MuscleGeometry, PatellaSpec, WrapCylinder
@@ -81,7 +82,7 @@ def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> Mo
     if subject.landmarks:
         method = "landmarks"
         fits, residuals = fit_segments(src_lm, subject)
-        scale_factors = {b: np.full(3, fits[b][0]) for b in BODIES}
+        scale_factors = {b: np.full(3, fits[b][0]) for b in BODY_LINKS}
 
         def place(body: str, p: np.ndarray) -> np.ndarray:
             s, R, t = fits["tibia" if body == "patella" else body]
@@ -116,7 +117,7 @@ def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> Mo
         # A measured hip centre: scale the pelvis about it, not about mid-ASIS, so
         # the hip joint sits where it was measured and the pelvic attachments keep
         # their (scaled) donor position relative to it.
-        shift = {body: np.zeros(3) for body in BODIES}
+        shift = {body: np.zeros(3) for body in BODY_LINKS}
         if subject.hip_centre_m is not None:
             donor_hjc = scale_factors["pelvis"] * to_body(frames["pelvis"], src_lm["hip_joint_centre"])
             shift["pelvis"] = subject.hip_centre_m - donor_hjc
@@ -211,20 +212,17 @@ def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> Mo
     # trial): Appendix F frames make e.g. tibial torsion appear as knee rotation,
     # so synthetic motions start from these off-sagittal angles, not from zero.
     reference = {}
-    for prox, dist, names, flexion_sign in (
-        ("pelvis", "femur", ("hip_flexion", "hip_adduction", "hip_rotation"), 1.0),
-        ("femur", "tibia", ("knee_flexion", "knee_adduction", "knee_rotation"), -1.0),
-        ("tibia", "foot", ("ankle_flexion", "ankle_adduction", "ankle_rotation"), 1.0),
-    ):
+    for joint, (prox, dist) in JOINT_SEGMENTS.items():
         z, x, y = zxy_angles(frames[prox][0].T @ frames[dist][0])
-        reference.update(zip(names, (flexion_sign * z, x, y)))
+        reference.update(zip(JOINT_ROTATIONS[joint], (FLEXION_SIGN[joint] * z, x, y)))
     log.info("built %s model for %s (%s scaling)", subject.sex, subject.name, method)
     return ModelSpec(
         subject=subject,
         scaling_method=method,
         scale_factors=scale_factors,
         fit_residuals_m=residuals,
-        joint_origins_m={"hip_flexion": hjc_pelvis, "knee_flexion": kjc_femur, "ankle_tx": ajc_tibia},
+        joint_origins_m={JOINT_CENTRE_COORDINATES[joint]: centre
+                         for joint, centre in (("hip", hjc_pelvis), ("knee", kjc_femur), ("ankle", ajc_tibia))},
         inertias=inertias,
         landmarks=landmarks,
         muscles=geometry,
@@ -257,7 +255,7 @@ def with_tibial_torsion(spec: ModelSpec, ankle_frame_rotation: np.ndarray) -> Mo
     if A.shape != (3, 3) or not np.allclose(A @ A.T, np.eye(3), atol=1e-9) or np.linalg.det(A) < 0:
         raise ValueError(f"ankle_frame_rotation must be a (3, 3) rotation matrix, got {A!r}")
     rotvec = Rotation.from_matrix(A).as_rotvec()
-    ajc = np.asarray(spec.joint_origins_m["ankle_tx"], float)  # tibia frame, origin at the KJC
+    ajc = np.asarray(spec.joint_origins_m[JOINT_CENTRE_COORDINATES["ankle"]], float)  # tibia frame, origin at the KJC
 
     def twist(p: np.ndarray) -> np.ndarray:
         p = np.asarray(p, float)

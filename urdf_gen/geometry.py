@@ -11,7 +11,6 @@ import numpy as np
 
 from ..frames import cardan_zxy, femur_frame, foot_frame, pelvis_frame, tibia_frame
 
-BODIES = ("pelvis", "femur", "tibia", "foot")
 SEGMENT_BODY = {1: "foot", 2: "tibia", 3: "patella", 4: "femur", 5: "pelvis"}
 
 

@@ -103,7 +103,7 @@ class ModelSpec:
     scaling_method: str
     scale_factors: dict  # body → (3,) axis factors or similarity scale
     fit_residuals_m: dict  # body → RMS landmark residual (landmark method)
-    joint_origins_m: dict  # hip_flexion in pelvis, knee_flexion in femur, ankle_tx in tibia
+    joint_origins_m: dict  # hkf.coordinates.JOINT_CENTRE_COORDINATES → centre (3,) m in the proximal body
     inertias: dict  # body → BodyInertia
     landmarks: dict  # name → (body, (3,) m)
     muscles: MuscleGeometry

@@ -1,45 +1,24 @@
 """URDF text of a :class:`ModelSpec` (SPEC §2) and writing URDF + sidecar.
 
-The kinematic tree is the one of ``docs/design.md``: pelvis root, then 13
-one-DoF joints with massless intermediate links. Landmarks are added as fixed
+The kinematic tree is the one of :mod:`hkf.coordinates` (``docs/design.md``):
+pelvis root, then 13 one-DoF joints with massless intermediate links. Landmarks are added as fixed
 child links named ``lm_<landmark>`` so any URDF tool can show them.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..coordinates import ANKLE_FRAME_JOINT, JOINTS, KNEE_ANTERIOR_PER_RAD, KNEE_TRANSLATION
 from .spec import ModelSpec, sidecar_path
 
 log = logging.getLogger(__name__)
 
-KNEE_ANTERIOR_PER_RAD = 0.03 / math.pi  # m of tibial anterior translation per rad of knee flexion (SPEC §2)
-
-# (joint, type, axis, parent link, child link, lower, upper); angles in degrees, translations in m.
-JOINTS = (
-    ("hip_flexion", "revolute", (0, 0, 1), "pelvis", "hip_z", -30, 150),
-    ("hip_adduction", "revolute", (1, 0, 0), "hip_z", "hip_x", -50, 50),
-    ("hip_rotation", "revolute", (0, 1, 0), "hip_x", "femur", -60, 60),
-    ("knee_flexion", "revolute", (0, 0, -1), "femur", "knee_z", -10, 170),
-    ("knee_adduction", "revolute", (1, 0, 0), "knee_z", "knee_x", -30, 30),
-    ("knee_rotation", "revolute", (0, 1, 0), "knee_x", "knee_y", -60, 60),
-    ("knee_anterior", "prismatic", (1, 0, 0), "knee_y", "tibia",
-     KNEE_ANTERIOR_PER_RAD * math.radians(-10), KNEE_ANTERIOR_PER_RAD * math.radians(170)),
-    ("ankle_tx", "prismatic", (1, 0, 0), "tibia", "ankle_tx_link", -0.1, 0.1),
-    ("ankle_ty", "prismatic", (0, 1, 0), "ankle_tx_link", "ankle_ty_link", -0.1, 0.1),
-    ("ankle_tz", "prismatic", (0, 0, 1), "ankle_ty_link", "ankle_tz_link", -0.1, 0.1),
-    ("ankle_flexion", "revolute", (0, 0, 1), "ankle_tz_link", "ankle_z", -80, 60),
-    ("ankle_adduction", "revolute", (1, 0, 0), "ankle_z", "ankle_x", -50, 50),
-    ("ankle_rotation", "revolute", (0, 1, 0), "ankle_x", "foot", -60, 60),
-)
-JOINT_NAMES = tuple(j[0] for j in JOINTS)
-BODY_LINKS = ("pelvis", "femur", "tibia", "foot")
 
 
 def _v(x) -> str:
@@ -54,7 +33,7 @@ def urdf_xml(spec: ModelSpec) -> str:
         f"scaling: {spec.scaling_method}. Muscles, patella and wrap sphere are in the sidecar NAME.hkf.json. -->",
         f"<robot name={quoteattr(spec.subject.name)}>",
     ]
-    links = ["pelvis"] + [j[4] for j in JOINTS]
+    links = [JOINTS[0].parent] + [j.child for j in JOINTS]
     for link in links:
         inertia = spec.inertias.get(link)
         if inertia is None:  # massless intermediate link of a multi-DoF joint
@@ -73,22 +52,21 @@ def urdf_xml(spec: ModelSpec) -> str:
             "    </inertial>",
             "  </link>",
         ]
-    for name, kind, axis, parent, child, lo, hi in JOINTS:
-        xyz = spec.joint_origins_m.get(name, np.zeros(3))
+    for joint in JOINTS:
+        xyz = spec.joint_origins_m.get(joint.name, np.zeros(3))
         # the ankle rotations turn about the subject's malleolar axes (ModelSpec.ankle_frame_rotation);
         # URDF rpy is fixed-axis roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll) = scipy's extrinsic "xyz"
-        rpy = Rotation.from_matrix(spec.ankle_frame_rotation).as_euler("xyz") if name == "ankle_flexion" else np.zeros(3)
-        if kind == "revolute":
-            lo, hi = math.radians(lo), math.radians(hi)
+        rpy = (Rotation.from_matrix(spec.ankle_frame_rotation).as_euler("xyz") if joint.name == ANKLE_FRAME_JOINT
+               else np.zeros(3))
         lines += [
-            f'  <joint name="{name}" type="{kind}">',
-            f'    <parent link="{parent}"/>',
-            f'    <child link="{child}"/>',
+            f'  <joint name="{joint.name}" type="{joint.kind}">',
+            f'    <parent link="{joint.parent}"/>',
+            f'    <child link="{joint.child}"/>',
             f'    <origin xyz="{_v(xyz)}" rpy="{_v(rpy)}"/>',
-            f'    <axis xyz="{_v(axis)}"/>',
-            f'    <limit lower="{lo:.9g}" upper="{hi:.9g}" effort="10000" velocity="100"/>',
+            f'    <axis xyz="{_v(joint.axis)}"/>',
+            f'    <limit lower="{joint.lower:.9g}" upper="{joint.upper:.9g}" effort="10000" velocity="100"/>',
         ]
-        if name == "knee_anterior":
+        if joint.name == KNEE_TRANSLATION:
             lines.append(f"    <!-- prescribed: q = {KNEE_ANTERIOR_PER_RAD:.9g} m/rad x knee_flexion (SPEC 2) -->")
         lines.append("  </joint>")
     for lm, (body, p) in sorted(spec.landmarks.items()):
