@@ -27,7 +27,7 @@ import numpy as np
 from hkf.contact import normative_contact
 from hkf.dynamics import inverse_dynamics
 from hkf.io import read_trc
-from hkf.kinematics import calibrate, load_markerset, model_kinematics, segment_poses
+from hkf.kinematics import calibrate_static, load_markerset, model_kinematics, segment_poses
 from hkf.model import build_model
 from hkf.study import analyse_trial
 from hkf.trial import _plate
@@ -52,7 +52,7 @@ def main(argv=None):
     walk = tiled(read_trc(data / "subject01_walk1.trc"), 10)
     t0 = time.perf_counter()
     markerset = load_markerset("gait2354")
-    cal = calibrate(static, markerset)  # as hkf run with geometry_from_static = true
+    cal = calibrate_static(static, markerset)  # as hkf run with geometry_from_static = true
     model = build_model(cal.subject(Subject(sex="male", height_m=1.80, mass_kg=72.6)))
     kin = model_kinematics(segment_poses(walk, cal), model)
     t1 = time.perf_counter()

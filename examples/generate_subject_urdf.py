@@ -10,6 +10,7 @@ from pathlib import Path
 import yourdfpy
 
 import hkf
+from hkf.modeldata import load_donor_model
 from hkf.urdf_gen.build import build_model_spec
 from hkf.urdf_gen.subject import Subject
 from hkf.urdf_gen.urdf import write_model
@@ -22,7 +23,7 @@ def main(argv=None):
     out = Path(args.out or tempfile.mkdtemp(prefix="hkf_urdf_"))
     subject = Subject(sex="female", height_m=1.64, mass_kg=59.0, name="S01",
                       anthropometrics={"thigh_length_m": 0.39, "shank_length_m": 0.38})
-    urdf, sidecar = write_model(build_model_spec(subject), out / "S01.urdf")
+    urdf, sidecar = write_model(build_model_spec(subject, load_donor_model()), out / "S01.urdf")
     model = hkf.load_model(urdf)
     robot = yourdfpy.URDF.load(str(urdf), load_meshes=False)
     print(f"{urdf} (+ {sidecar.name}): Pinocchio nq={model.pin_model.nq} nv={model.pin_model.nv}, "

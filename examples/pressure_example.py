@@ -85,7 +85,7 @@ def main(argv=None) -> int:
         out / "synthetic_3005E.asf",
         P.PressureFrames(raw, RATE, PITCH, "raw", sensing=sensing, sensor=CAL.sensor),
     )
-    frames = P.calibrate(P.read_pressure_frames(export), CAL)
+    frames = P.counts_to_pressure(P.read_pressure_frames(export), CAL)
 
     # 3. masks at max flexion, loads, onset
     trial = P.analyse_pressure_trial(frames, angle)

@@ -9,14 +9,6 @@ proximal, z right; see docs/design.md):
 * :func:`tibial_contact_force` — compression, AP and ML shear in the tibia frame
 """
 
-from pathlib import Path as _Path
-
-# In the repository, the subpackages hkf.models and hkf.urdf_gen live beside
-# hkf/ (layout: models/, urdf_gen/, hkf/); pyproject installs them inside hkf.
-# Running from a source checkout (python -m pytest at the root), look there too.
-if not (_Path(__file__).parent / "urdf_gen").is_dir():
-    __path__.append(str(_Path(__file__).parent.parent))
-
 from .dynamics import ForcePlate, IntersegmentalPair, PointForce, inverse_dynamics
 from .model import HkfModel, build_model, load_model
 from .muscles import element_lengths, moment_arms, moment_arms_tendon_excursion

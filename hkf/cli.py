@@ -29,6 +29,7 @@ def _subject_from_args(args) -> Subject:
 
 def cmd_urdf(args) -> int:
     from .outputs import output_files
+    from .modeldata import load_donor_model
     from .urdf_gen.build import build_model_spec
     from .urdf_gen.urdf import sidecar_path, write_model
 
@@ -36,7 +37,7 @@ def cmd_urdf(args) -> int:
     if out.suffix != ".urdf":
         raise SubjectError(f"-o {out}: the output must be DIR/NAME.urdf")
     subject = _subject_from_args(args)
-    spec = build_model_spec(subject)  # validates everything before anything is written
+    spec = build_model_spec(subject, load_donor_model())  # validates everything before anything is written
     names = [out.name, sidecar_path(out).name]
     with output_files(out.parent, names) as tmp:  # URDF and sidecar replaced together
         write_model(spec, tmp / out.name)

@@ -34,8 +34,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy.signal import butter, lfilter, lfilter_zi
 
+from hkf.errors import HkfError
 from hkf.io import LabFileError, TimeSeries, read_c3d, read_csv
-from hkf.kinematics import butterworth
+from hkf.kinematics.signal import butterworth
 
 __all__ = [
     "THESIS_DELAY_S",
@@ -91,7 +92,7 @@ EMG_MUSCLES = {
 }
 
 
-class EmgError(ValueError):
+class EmgError(HkfError):
     """EMG input is missing or inconsistent (channels, MVC trials, units, phases)."""
 
 
@@ -189,7 +190,7 @@ def linear_envelope(
     The thesis used a 2 Hz single-pass Butterworth (order not stated; 2 here).
     A single pass lags: for order 2 the delay at low frequency is
     √2 / (2π·cutoff) ≈ 0.11 s at 2 Hz. ``zero_phase=True`` runs the filter
-    forward and backward instead (:func:`hkf.kinematics.butterworth`). The
+    forward and backward instead (:func:`hkf.kinematics.signal.butterworth`). The
     single pass starts in steady state at the mean rectified value of the first
     1 / cutoff seconds, so the envelope has no start-up transient from zero.
 

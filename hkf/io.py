@@ -721,7 +721,7 @@ write_mot = write_sto
 # -------------------------------------------------------------------------- CSV
 
 
-def _split_unit(label: str) -> tuple[str, str]:
+def split_unit_label(label: str) -> tuple[str, str]:
     """'knee [deg]' -> ('knee', 'deg'); 'knee' -> ('knee', '')."""
     label = label.strip()
     if label.endswith("]") and "[" in label:
@@ -788,7 +788,7 @@ def read_csv(
     header_line, header = rows[0]
     while header and not header[-1].strip():
         header.pop()
-    parsed = [_split_unit(s) for s in header]
+    parsed = [split_unit_label(s) for s in header]
     names = [n for n, _ in parsed]
     if "" in names:
         raise LabFileError(f"{path}: line {header_line}: column {names.index('') + 1} has no label")

@@ -18,6 +18,7 @@ from .coordinates import (
     BODY_LINKS, COORDINATES, JOINTS, KNEE_TRANSLATION, NQ, NV, Q_INDEX, ROTATIONAL_COORDINATES, V_INDEX,
     apply_knee_rollback,
 )
+from .modeldata import load_donor_model
 from .urdf_gen.build import build_model_spec
 from .urdf_gen.spec import ModelSpec, sidecar_path
 from .urdf_gen.subject import Subject
@@ -211,4 +212,4 @@ def build_model(subject: Subject | None = None, **subject_fields) -> HkfModel:
         subject = Subject(**fields)
     elif subject_fields:
         raise TypeError("give either a Subject or its fields, not both")
-    return HkfModel.from_spec(build_model_spec(subject))
+    return HkfModel.from_spec(build_model_spec(subject, load_donor_model()))

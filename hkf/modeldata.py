@@ -3,6 +3,8 @@
 The files are plain CSV in the units of the thesis (cm, cm², degrees); this
 module is the boundary where they become SI (m, m², rad). Every check failure
 raises :class:`ModelDataError` naming the file and the row.
+:func:`load_donor_model` gathers what :func:`hkf.urdf_gen.build.build_model_spec`
+scales (urdf_gen is given the data; it does not read it).
 
 Coordinates are in the Horsman et al. (2007) cadaver frame: origin at the right
 hip joint centre, X anterior, Y superior, Z lateral (right).
@@ -17,6 +19,8 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+
+from .errors import HkfError
 
 SEGMENT_CODES = {1: "foot", 2: "tibia", 3: "patella", 4: "femur", 5: "pelvis"}
 N_ELEMENTS = 161
@@ -36,7 +40,7 @@ _RANGES = {
 }
 
 
-class ModelDataError(ValueError):
+class ModelDataError(HkfError):
     """A model data file is malformed; the message names the file and row."""
 
 
@@ -428,3 +432,31 @@ def _replaced_vias(row: dict, muscles: tuple, directory) -> tuple:
     if not partition.startswith(muscles):
         raise ModelDataError(f"{_where(row)}: replaces_vias partition {partition!r} does not wrap this surface")
     return (partition, first, last)
+
+
+@dataclass(frozen=True)
+class DonorModel:
+    """The generic source model that :func:`hkf.urdf_gen.build.build_model_spec` scales to a subject.
+
+    Points are in the cadaver frame (m); ``segment_names`` maps the files'
+    segment codes to body names (:data:`SEGMENT_CODES`).
+    """
+
+    muscles: MuscleSet
+    landmarks: dict  # name → (segment code, (3,) m)
+    patella: PatellaTable
+    wrap_surfaces: list  # WrapCylinderSource
+    de_leva: dict  # (sex, segment) → DeLevaSegment
+    segment_names: dict
+
+
+def load_donor_model(directory: str | Path | None = None) -> DonorModel:
+    """Every table of the donor model, from ``directory`` or the installed ``hkf.models``."""
+    return DonorModel(
+        muscles=load_muscle_set(directory),
+        landmarks=load_landmarks(directory),
+        patella=load_patella_table(directory),
+        wrap_surfaces=load_wrap_surfaces(directory),
+        de_leva=load_de_leva(directory),
+        segment_names=dict(SEGMENT_CODES),
+    )

@@ -104,9 +104,10 @@ from .dynamics import ForcePlate
 from .errors import HkfError
 from .io import MarkerData, read_c3d, read_mot, read_trc
 from .kinematics import (
-    AXIS_CENTRES, SEGMENTS, Calibration, ModelKinematics, _runs, align_knee_to_model, butterworth, calibrate,
+    AXIS_CENTRES, SEGMENTS, Calibration, ModelKinematics, align_knee_to_model, butterworth, calibrate_static,
     functional_axis, functional_joint_centre, load_markerset, model_kinematics, osim_hip_centre, segment_poses,
 )
+from .kinematics.signal import true_runs
 from .model import HkfModel, build_model
 from .urdf_gen.build import with_tibial_torsion
 from .urdf_gen.subject import Subject, SubjectError
@@ -603,7 +604,7 @@ def _crop(dynamic: MarkerData, cal: Calibration, mode: str, where: str) -> tuple
             continue  # segment_poses names absent markers
         missing = np.isnan(dynamic.marker(label)).any(axis=1)
         present &= ~missing
-        for lo, hi in _runs(missing):
+        for lo, hi in true_runs(missing):
             if lo == 0 or hi == n or hi - lo > MAX_GAP_FRAMES:
                 usable[lo:hi] = False
                 problems.append(f"{label} frames {lo}–{hi - 1} ({t[lo]:.3f}–{t[hi - 1]:.3f} s)")
@@ -616,7 +617,7 @@ def _crop(dynamic: MarkerData, cal: Calibration, mode: str, where: str) -> tuple
             )
         return dynamic, "none (whole trial)"
     spans = []
-    for lo, hi in _runs(usable):  # trim to frames with every required marker, so no gap touches the ends
+    for lo, hi in true_runs(usable):  # trim to frames with every required marker, so no gap touches the ends
         inside = np.flatnonzero(present[lo:hi])
         if inside.size:
             spans.append((lo + inside[0], lo + inside[-1] + 1))
@@ -657,7 +658,7 @@ def load_trial(path: str | Path) -> TrialInputs:
     cutoff = float(options.get("cutoff_hz", 6.0))
     hip, knee, ankle = (_joint_centre(markers, joint, static, markerset, base, where, cutoff, dynamic)
                         for joint in ("hip", "knee", "ankle"))
-    cal = calibrate(static, markerset, hip=hip, knee=knee, ankle=ankle)
+    cal = calibrate_static(static, markerset, hip=hip, knee=knee, ankle=ankle)
     dynamic, span = _crop(dynamic, cal, options.get("crop", "none"), where)
     if len(dynamic.time) < MIN_FRAMES:
         raise TrialError(f"{where} [options] crop: the longest complete span of {dynamic.source} has "

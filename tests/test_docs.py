@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hkf.modeldata import load_donor_model
 from hkf.trial import TRIAL_SCHEMA, read_trial_file
 from hkf.urdf_gen.build import build_model_spec
 from hkf.urdf_gen.subject import ANTHROPOMETRIC_KEYS, SUBJECT_KEYS, Subject
@@ -58,7 +59,7 @@ def test_example_trials_are_valid_and_name_existing_subjects(path):
 @pytest.mark.parametrize("path", SUBJECTS, ids=lambda p: p.name)
 def test_example_subjects_build_models_with_their_segment_lengths(path):
     subject = Subject.from_toml(path)
-    spec = build_model_spec(subject)
+    spec = build_model_spec(subject, load_donor_model())
     total_kg = sum(i.mass_kg for i in spec.inertias.values())
     # de Leva (1996): pelvis + thigh + shank + foot of one leg carry about a third of the body mass
     assert 0.2 * subject.mass_kg < total_kg < 0.4 * subject.mass_kg

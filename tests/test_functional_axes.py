@@ -16,6 +16,7 @@ from hkf import io
 from hkf import kinematics as K
 from hkf.coordinates import ROTATIONAL_COORDINATES
 from hkf.errors import HkfError
+from hkf.frames import pelvis_frame
 
 RATE = 100.0
 NOISE = 1e-3  # m, standard deviation per coordinate
@@ -32,7 +33,7 @@ def unit(v):
 # tibia frames differ by a rotation about their common y only (the tibial torsion of the ankle axis).
 PELVIS = {"R_ASIS": (0.0, 1.0, 0.125), "L_ASIS": (0.0, 1.0, -0.125), "R_PSIS": (-0.16, 1.03, 0.045),
           "L_PSIS": (-0.16, 1.03, -0.045), "SACR": (-0.18, 1.05, 0.0)}
-_pelvis = K.pelvis_frame(*(np.array(PELVIS[k], float)[None] for k in ("R_ASIS", "L_ASIS")),
+_pelvis = pelvis_frame(*(np.array(PELVIS[k], float)[None] for k in ("R_ASIS", "L_ASIS")),
                          np.mean([PELVIS["R_PSIS"], PELVIS["L_PSIS"]], axis=0)[None])
 _depth = -_pelvis.to_body(np.mean([PELVIS["R_PSIS"], PELVIS["L_PSIS"]], axis=0)[None])[0, 0]
 HJC = _pelvis.to_lab(K.harrington_hjc(0.25, _depth))[0]  # where calibrate's default regression puts it
@@ -217,7 +218,7 @@ def test_virtual_landmarks_give_the_appendix_f_frames_and_the_hinge_angles(hinge
     static, walk, flexion, _ = hinge
     knee = K.functional_axis(walk, static, MARKERSET, "knee")
     ankle = K.functional_axis(walk, static, MARKERSET, "ankle")
-    cal = K.calibrate(static, MARKERSET, knee=knee, ankle=ankle)
+    cal = K.calibrate_static(static, MARKERSET, knee=knee, ankle=ankle)
     femur, tibia = cal.points["femur"], cal.points["tibia"]
     np.testing.assert_allclose(femur["lat_epicondyle"] - femur["med_epicondyle"], K.DEFAULT_WIDTH["knee"]
                                * knee.axis_proximal, atol=1e-12)
@@ -248,7 +249,7 @@ def test_without_epicondyles_or_a_functional_option_the_error_names_markers_and_
     """One line naming what is missing and pointing at knee = { axis = "sara", ... }."""
     static, _, _, _ = hinge
     with pytest.raises(K.MarkerSetError) as err:  # the set has no epicondyle or malleolus landmarks
-        K.calibrate(static, MARKERSET)
+        K.calibrate_static(static, MARKERSET)
     msg = str(err.value)
     assert "\n" not in msg
     for name in ("'lat_epicondyle'", "'med_epicondyle'", "'lat_malleolus'", "'med_malleolus'",
@@ -259,7 +260,7 @@ def test_without_epicondyles_or_a_functional_option_the_error_names_markers_and_
                                                       "med_epicondyle": ("RKneeMed",),
                                                       "lat_malleolus": ("RAnkleLat",), "med_malleolus": ("RAnkleMed",)})
     with pytest.raises(K.MarkerError) as err:
-        K.calibrate(static, named)
+        K.calibrate_static(static, named)
     msg = str(err.value)
     assert "\n" not in msg and msg.startswith("static: markers not in the file")
     for name in ("['RKneeLat']", "['RKneeMed']", "['RAnkleLat']", "['RAnkleMed']", 'knee = { axis = "sara"'):
@@ -317,9 +318,9 @@ def test_gc4_knee_and_ankle_axes_from_the_gait_trial():
     walk = io.read_c3d(GC4 / "jw_ngait_og3.c3d", up_axis="z").markers
     ms = K.load_markerset("gc4_uf")
     with pytest.raises(K.MarkerSetError, match="lat_epicondyle"):
-        K.calibrate(static, ms)
+        K.calibrate_static(static, ms)
     knee, ankle = (K.functional_axis(walk, static, ms, joint) for joint in ("knee", "ankle"))
-    cal = K.calibrate(static, ms, knee=knee, ankle=ankle)
+    cal = K.calibrate_static(static, ms, knee=knee, ankle=ankle)
     assert 0.33 < cal.lengths["femur"] < 0.45 and 0.35 < cal.lengths["tibia"] < 0.47
     flexion = np.degrees(K.joint_angles(K.segment_poses(walk, cal))[:, 3])
     assert 55 < np.ptp(flexion) < 75 and -10 < flexion.min() < 10

@@ -76,7 +76,7 @@ def test_osim_hip_centre_matches_an_independent_reading(trials):
 
 def test_knee_and_hip_follow_peer_ik_with_the_peer_hjc(trials):
     static, walk, ik, ms = trials
-    poses = K.segment_poses(walk, K.calibrate(static, ms, hip=K.osim_hip_centre(DATA / "subject01_simbody.osim",
+    poses = K.segment_poses(walk, K.calibrate_static(static, ms, hip=K.osim_hip_centre(DATA / "subject01_simbody.osim",
                                                                              static, ms)))
     assert "lat_epicondyle" in poses.methods["reconstructed"] and "lat_malleolus" in poses.methods["reconstructed"]
     fig = compare(poses, ik)
@@ -88,7 +88,7 @@ def test_knee_and_hip_follow_peer_ik_with_the_peer_hjc(trials):
 
 def test_regression_hjc_follows_peer_ik_in_shape(trials):
     static, walk, ik, ms = trials
-    cal = K.calibrate(static, ms)
+    cal = K.calibrate_static(static, ms)
     assert cal.methods["hip_centre"].startswith("Harrington et al. 2007")
     fig = compare(K.segment_poses(walk, cal), ik)
     log.info("Harrington HJC: %s", fig)
@@ -101,7 +101,7 @@ def test_regression_hjc_follows_peer_ik_in_shape(trials):
                                        "(mean offset -6.2°) against the peer IK")
 def test_regression_hjc_knee_within_5_degrees(trials):
     static, walk, ik, ms = trials
-    assert compare(K.segment_poses(walk, K.calibrate(static, ms)), ik)["knee_rms"] <= 5.0
+    assert compare(K.segment_poses(walk, K.calibrate_static(static, ms)), ik)["knee_rms"] <= 5.0
 
 
 def test_full_pipeline_on_a_subject_model(trials):
@@ -111,7 +111,7 @@ def test_full_pipeline_on_a_subject_model(trials):
     from hkf.urdf_gen.subject import Subject
 
     static, walk, _, ms = trials
-    cal = K.calibrate(static, ms)
+    cal = K.calibrate_static(static, ms)
     model = build_model(cal.subject(Subject(sex="male", height_m=1.80, mass_kg=72.6)))
 
     def ankle_translations(kin):

@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from hkf import io
 from hkf import kinematics as K
 from hkf.coordinates import COORDINATES, JOINTS, KNEE_ANTERIOR_PER_RAD, ROTATIONAL_COORDINATES
+from hkf.frames import cardan_zxy
 
 RATE = 100.0
 log = logging.getLogger(__name__)
@@ -141,7 +142,7 @@ def test_knee_alignment_turns_the_tibia_once_to_the_model_reference(synthetic):
     knee adduction and rotation are the model's reference ones and its flexion is unchanged; the
     femur→foot rotation (what the markers fix) is untouched, so the ankle takes up the turn."""
     model, ms, static, dynamic, _ = synthetic
-    cal = K.calibrate(static, ms)
+    cal = K.calibrate_static(static, ms)
     measured_static = K.segment_poses(static, cal, cutoff=None)
     measured = K.segment_poses(dynamic, cal, cutoff=None)
     reference = {"knee_adduction": np.radians(-1.8), "knee_rotation": np.radians(-27.9)}
@@ -237,7 +238,7 @@ def test_cardan_zxy_inverts_rz_rx_ry():
     rng = np.random.default_rng(1)
     ang = rng.uniform([-3, -1.5, -3], [3, 1.5, 3], size=(200, 3))  # θz, θx, θy
     d = Rotation.from_euler("ZXY", ang).as_matrix()  # intrinsic Z-X-Y = Rz Rx Ry
-    np.testing.assert_allclose(K.cardan_zxy(d), ang, atol=1e-12)
+    np.testing.assert_allclose(cardan_zxy(d), ang, atol=1e-12)
 
 
 def test_hip_regressions_state_their_coefficients():
@@ -332,7 +333,7 @@ def test_round_trip_markers_to_coordinates(synthetic):
     assert kin.methods["filter"] == "none" and "R_ASIS" not in kin.methods["reconstructed"]
     assert "lat_epicondyle" not in kin.methods["reconstructed"].split(", ")  # unused with a trochanter
     assert "greater_trochanter" in kin.methods["reconstructed"]
-    cal = K.calibrate(static, ms)
+    cal = K.calibrate_static(static, ms)
     np.testing.assert_allclose(cal.joint_offsets["hip"], HJC, atol=1e-12)
     np.testing.assert_allclose(cal.joint_offsets["knee"], KJC, atol=1e-12)
     np.testing.assert_allclose(cal.joint_offsets["ankle"], AJC, atol=1e-12)
@@ -369,7 +370,7 @@ def test_subject_model_from_the_calibration_places_its_joints_at_the_measured_ce
     from hkf.urdf_gen.subject import Subject
 
     design, ms, static, dynamic, q_true = synthetic
-    cal = K.calibrate(static, ms)
+    cal = K.calibrate_static(static, ms)
     subject = cal.subject(Subject(sex="female", height_m=1.70, mass_kg=62.0))
     assert subject.anthropometrics == pytest.approx(
         {"thigh_length_m": 0.42, "shank_length_m": 0.40, "pelvis_width_m": PW}, abs=1e-12)
@@ -416,7 +417,7 @@ def test_osim_hip_centre_carries_the_models_hip_into_the_static_trial(synthetic,
     osim = write_osim(tmp_path / "m.osim", markers, in_osim(true_hjc))
     hip = K.osim_hip_centre(osim, static, ms)
     assert "m.osim (hip_r)" in hip.method
-    cal = K.calibrate(static, ms, hip=hip)
+    cal = K.calibrate_static(static, ms, hip=hip)
     np.testing.assert_allclose(cal.joint_offsets["hip"], true_hjc, atol=1e-12)
     assert cal.methods["hip_centre"] == hip.method
 
@@ -453,7 +454,7 @@ def test_tangent_derivatives_exact_for_constant_twist(synthetic):
 
 def test_model_structure_is_checked(synthetic):
     _, ms, static, dynamic, _ = synthetic
-    poses = K.segment_poses(dynamic, K.calibrate(static, ms), cutoff=None)
+    poses = K.segment_poses(dynamic, K.calibrate_static(static, ms), cutoff=None)
     wrong = design_model(HJC, KJC, AJC)
     jid = wrong.getJointId("knee_flexion")
     wrong.joints[jid] = pin.JointModelRZ()  # +z instead of -z
@@ -495,18 +496,18 @@ def test_mm_m_confusion_is_refused(synthetic):
     in_mm = io.MarkerData(static.time, static.labels, 1000 * static.data, RATE, "m", "static_mm.trc", "m")
     with pytest.raises(K.MarkerError, match=r"static_mm.trc: pelvis width R_ASIS–L_ASIS is 250 m at frames "
                                             r"0–19 .*states units 'm': are they right"):
-        K.calibrate(in_mm, ms)
+        K.calibrate_static(in_mm, ms)
     dyn_mm = io.MarkerData(dynamic.time, dynamic.labels, 1000 * dynamic.data, RATE, "m", "dyn_mm.trc", "m")
     with pytest.raises(K.MarkerError, match=r"dyn_mm.trc: cluster pelvis .* at frames 0–149"):
-        K.segment_poses(dyn_mm, K.calibrate(static, ms))
+        K.segment_poses(dyn_mm, K.calibrate_static(static, ms))
 
 
 def test_z_up_file_read_as_y_up_is_refused(synthetic):
     _, ms, static, _, _ = synthetic
     z_up = static.replace_data(static.data @ io.lab_rotation("z"))  # lab -> Z-up source coordinates
     with pytest.raises(K.MarkerError, match=r"pelvis superior axis points along .* is the file Y-up"):
-        K.calibrate(z_up, ms)
-    K.calibrate(z_up.replace_data(z_up.data @ io.lab_rotation("z").T), ms)  # converted back: accepted
+        K.calibrate_static(z_up, ms)
+    K.calibrate_static(z_up.replace_data(z_up.data @ io.lab_rotation("z").T), ms)  # converted back: accepted
 
 
 def test_marker_set_lacking_a_landmark_for_the_method(synthetic):
@@ -515,10 +516,10 @@ def test_marker_set_lacking_a_landmark_for_the_method(synthetic):
     with pytest.raises(K.MarkerSetError, match=r"no landmark 'med_epicondyle' \(for the knee centre "
                                                r"\(epicondyle midpoint\); without such markers place the knee on a "
                                                r"functional axis"):
-        K.calibrate(static, no_med)
+        K.calibrate_static(static, no_med)
     no_psis = dataclasses.replace(ms, landmarks={k: v for k, v in ms.landmarks.items() if k != "mid_psis"})
     with pytest.raises(K.MarkerSetError, match=r"'mid_psis' \(for Harrington et al. 2007"):
-        K.calibrate(static, no_psis)
+        K.calibrate_static(static, no_psis)
 
 
 def test_marker_set_files(tmp_path):

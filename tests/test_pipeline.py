@@ -136,10 +136,10 @@ def test_rerun_replaces_the_whole_output_folder(tmp_path, capsys):
 
 @pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
 def test_trial_model_takes_the_static_calibration_by_default(tmp_path):
-    from hkf.kinematics import calibrate, load_markerset
+    from hkf.kinematics import calibrate_static, load_markerset
     from hkf.trial import load_trial
 
-    cal = calibrate(read_trc(DATA / "subject01_static.trc"), load_markerset("gait2354"))
+    cal = calibrate_static(read_trc(DATA / "subject01_static.trc"), load_markerset("gait2354"))
     plain = 'sex = "male"\nheight_m = 1.80\nmass_kg = 72.6'
 
     def hip_and_thigh(subject):

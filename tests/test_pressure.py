@@ -116,21 +116,21 @@ def test_power_calibration_round_trip_and_value():
         P.PowerCalibration(0.0, 0.6)
 
 
-def test_calibrate_raw_file(tmp_path, caplog):
+def test_counts_to_pressure_of_a_raw_file(tmp_path, caplog):
     raw = np.zeros((2, 2, 3))
     raw[1] = [[0, 10, 255], [1, 2, 3]]
     frames = P.PressureFrames(raw, 64.0, PITCH, "raw", sensor="S1")
     back = P.read_pressure_frames(P.write_pressure_frames(tmp_path / "raw.asf", frames))
     assert back.units == "raw" and back.sensor == "S1"
     cal = P.PowerCalibration(0.87, 0.84, sensor="S1")
-    out = P.calibrate(back, cal)
+    out = P.counts_to_pressure(back, cal)
     assert out.units == "Pa" and "saturation" in caplog.text
     np.testing.assert_allclose(out.values, cal.pressure_pa(raw))
     with pytest.raises(ValueError, match="already in Pa"):
-        P.calibrate(out, cal)
+        P.counts_to_pressure(out, cal)
     with pytest.raises(ValueError, match="calibration is for sensor 'S2'"):
-        P.calibrate(back, P.PowerCalibration(0.87, 0.84, sensor="S2"))
-    with pytest.raises(ValueError, match="raw counts; calibrate"):
+        P.counts_to_pressure(back, P.PowerCalibration(0.87, 0.84, sensor="S2"))
+    with pytest.raises(ValueError, match="raw counts; counts_to_pressure"):
         P.region_loads(back)
 
 

@@ -8,9 +8,11 @@ import yourdfpy
 from hkf.cli import main
 from hkf.coordinates import COORDINATES, KNEE_ANTERIOR_PER_RAD
 from hkf.model import build_model, load_model
-from hkf.modeldata import load_landmarks
+from hkf.modeldata import load_donor_model, load_landmarks
 from hkf.urdf_gen.build import build_model_spec
 from hkf.urdf_gen.subject import Subject, SubjectError
+
+DONOR = load_donor_model()
 
 EXPECTED_AXES = {
     "hip_flexion": (0, 0, 1), "hip_adduction": (1, 0, 0), "hip_rotation": (0, 1, 0),
@@ -127,9 +129,9 @@ def test_neutral_pose_reproduces_scaled_joint_centres():
 def test_measured_hip_centre_moves_the_pelvis_geometry_with_it():
     """hip_centre_m: the hip joint sits there and pelvic points keep their offsets from it."""
     base = dict(sex="male", height_m=1.80, mass_kg=75.0, anthropometrics={"pelvis_width_m": 0.27})
-    plain = build_model_spec(Subject(**base))
+    plain = build_model_spec(Subject(**base), DONOR)
     hjc = np.array([-0.06, -0.095, 0.092])
-    moved = build_model_spec(Subject(**base, hip_centre_m=hjc))
+    moved = build_model_spec(Subject(**base, hip_centre_m=hjc), DONOR)
     assert moved.joint_origins_m["hip_flexion"] == pytest.approx(hjc, abs=1e-15)
     shift = hjc - plain.joint_origins_m["hip_flexion"]
     assert np.linalg.norm(shift) > 0.01
@@ -193,7 +195,7 @@ def _landmark_subject(transform):
 def test_landmark_scaling_reproduces_landmarks_at_measured_pose(scale):
     R = pin.rpy.rpyToMatrix(0.1, -0.2, 0.7)
     subject, lm = _landmark_subject((scale, R, np.array([0.3, 0.9, -0.2])))
-    spec = build_model_spec(subject)
+    spec = build_model_spec(subject, DONOR)
     assert max(spec.fit_residuals_m.values()) < 1e-9
     m = build_model(subject)
     from hkf.urdf_gen.geometry import segment_frames
@@ -211,8 +213,8 @@ def test_landmark_scaling_reproduces_landmarks_at_measured_pose(scale):
 
 def test_scaling_to_donor_landmarks_is_identity():
     subject, _ = _landmark_subject((1.0, np.eye(3), np.zeros(3)))
-    by_landmarks = build_model_spec(subject)
-    generic = build_model_spec(Subject(sex="male", height_m=1.74, mass_kg=80.0))
+    by_landmarks = build_model_spec(subject, DONOR)
+    generic = build_model_spec(Subject(sex="male", height_m=1.74, mass_kg=80.0), DONOR)
     for name, (body, p) in generic.landmarks.items():
         assert by_landmarks.landmarks[name][0] == body
         assert by_landmarks.landmarks[name][1] == pytest.approx(p, abs=1e-12), name
@@ -227,14 +229,14 @@ def test_landmark_residuals_reported_per_segment():
     subject, lm = _landmark_subject((1.0, np.eye(3), np.zeros(3)))
     rng = np.random.default_rng(0)
     subject.landmarks = {k: v + rng.normal(0, 0.002, 3) for k, v in subject.landmarks.items()}
-    spec = build_model_spec(subject)
+    spec = build_model_spec(subject, DONOR)
     assert set(spec.fit_residuals_m) == {"pelvis", "femur", "tibia", "foot"}
     assert all(0.0005 < r < 0.005 for r in spec.fit_residuals_m.values())
 
 
 def test_sidecar_round_trip(written):
     m = load_model(written[3])
-    spec = build_model_spec(m.subject)
+    spec = build_model_spec(m.subject, DONOR)
     assert m.muscles.n_elements == 161
     assert np.allclose(m.muscles.pcsa_m2, spec.muscles.pcsa_m2)
     for pa, pb in zip(m.muscles.paths, spec.muscles.paths):

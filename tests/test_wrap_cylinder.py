@@ -196,7 +196,7 @@ def test_semitendinosus_cylinder_replaces_its_first_via_points(model, tmp_path):
         shutil.copy(f, tmp_path / f.name)
     rows = (src / "wrap_surfaces.csv").read_text().splitlines(keepends=True)
     (tmp_path / "wrap_surfaces.csv").write_text("".join(r for r in rows if not r.startswith("semitendinosus")))
-    raw = build_model_spec(model.subject, data_dir=tmp_path)  # Appendix A path, no tibial cylinder
+    raw = build_model_spec(model.subject, md.load_donor_model(tmp_path))  # Appendix A path, no tibial cylinder
     i = model.muscles.names.index("Semitendinosus 1")
     assert [b for b, _ in raw.muscles.paths[i]][1:4] == ["tibia"] * 3
     path = model.muscles.paths[i]

@@ -1,17 +1,20 @@
-"""Build a subject's :class:`ModelSpec` from the generic source model (SPEC §3–4)."""
+"""Build a subject's :class:`ModelSpec` from the generic source model (SPEC §3–4).
+
+The source ("donor") model is given, not read: :func:`hkf.modeldata.load_donor_model`
+loads it from ``models/``. urdf_gen imports nothing of hkf but its leaf modules
+:mod:`hkf.errors`, :mod:`hkf.frames` and :mod:`hkf.coordinates`.
+"""
 
 from __future__ import annotations
 
 import logging
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..modeldata import load_de_leva, load_landmarks, load_muscle_set, load_patella_table, load_wrap_surfaces
 from ..coordinates import BODY_LINKS, FLEXION_SIGN, JOINT_CENTRE_COORDINATES, JOINT_ROTATIONS, JOINT_SEGMENTS
-from .geometry import SEGMENT_BODY, segment_frames, to_body, zxy_angles
+from .geometry import segment_frames, to_body, zxy_angles
 from .inertia import de_leva_inertia
 from .scaling import anthropometric_scale_factors, fit_segments
 from .spec import ModelSpec, MuscleGeometry, PatellaSpec, WrapCylinder
@@ -28,7 +31,8 @@ def _distance_to_line(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(d - (d @ u) * u))
 
 
-def _wrap_cylinders(sources, landmarks: dict, scale_factors: dict, element_names: list) -> list[WrapCylinder]:
+def _wrap_cylinders(sources, segment_body: dict, landmarks: dict, scale_factors: dict,
+                    element_names: list) -> list[WrapCylinder]:
     """The wrap cylinders of ``wrap_surfaces.csv`` in the subject's body frames.
 
     Centre and axis follow the scaled (or the subject's own) landmarks; the
@@ -38,7 +42,7 @@ def _wrap_cylinders(sources, landmarks: dict, scale_factors: dict, element_names
     """
     out = []
     for src in sources:
-        body = SEGMENT_BODY[src.segment]
+        body = segment_body[src.segment]
         axis = landmarks[src.axis_to][1] - landmarks[src.axis_from][1]
         axis = axis / np.linalg.norm(axis)
         s = np.asarray(scale_factors[body], float)
@@ -54,30 +58,35 @@ def _wrap_cylinders(sources, landmarks: dict, scale_factors: dict, element_names
     return out
 
 
-def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> ModelSpec:
-    """Scale the generic model to ``subject``.
+def build_model_spec(subject: Subject, donor) -> ModelSpec:
+    """Scale the generic model ``donor`` to ``subject``.
 
     Landmark scaling (per-segment Umeyama similarity) is used when the subject
     has landmarks, anthropometric scaling otherwise (SPEC §4). The returned spec
     holds every point in the subject's body frames (m).
+
+    Parameters
+    ----------
+    subject : the subject's sex, stature, mass and optional measurements.
+    donor : the source model (:class:`hkf.modeldata.DonorModel`: muscles,
+        landmarks, patella table, wrap surfaces, de Leva table, segment codes),
+        points in the cadaver frame, m.
 
     Raises
     ------
     hkf.urdf_gen.subject.SubjectError
         For a landmark set missing what the landmark method needs.
     """
-    muscles = load_muscle_set(data_dir)
-    source = load_landmarks(data_dir)
-    patella = load_patella_table(data_dir)
-    wrap_sources = load_wrap_surfaces(data_dir)
+    muscles, source, patella, wrap_sources = donor.muscles, donor.landmarks, donor.patella, donor.wrap_surfaces
+    segment_body = donor.segment_names
     replaced = {  # (partition, via index) taken over by a wrap surface
         (muscles.partition_names.index(part), k)
         for part, first, last in (w.replaces_vias for w in wrap_sources if w.replaces_vias)
         for k in range(first - 1, last)
     }
-    de_leva = load_de_leva(data_dir)
+    de_leva = donor.de_leva
     src_lm = {k: p for k, (_, p) in source.items()}
-    lm_body = {k: SEGMENT_BODY[s] for k, (s, _) in source.items()}
+    lm_body = {k: segment_body[s] for k, (s, _) in source.items()}
 
     if subject.landmarks:
         method = "landmarks"
@@ -166,7 +175,7 @@ def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> Mo
         pts.append((muscles.insertion_segment[i], muscles.insertion_m[i]))
         path = []
         for code, p in pts:
-            body = SEGMENT_BODY[int(code)]
+            body = segment_body[int(code)]
             q = in_body(body, p)
             if body == "patella":
                 q = q - distal[0]
@@ -231,7 +240,7 @@ def build_model_spec(subject: Subject, data_dir: str | Path | None = None) -> Mo
         wrap_radius_m=radius,
         reference_pose_rad=reference,
         notes=notes,
-        wrap_cylinders=_wrap_cylinders(wrap_sources, landmarks, scale_factors, muscles.element_names),
+        wrap_cylinders=_wrap_cylinders(wrap_sources, segment_body, landmarks, scale_factors, muscles.element_names),
     )
 
 

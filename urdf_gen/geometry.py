@@ -11,8 +11,6 @@ import numpy as np
 
 from ..frames import cardan_zxy, femur_frame, foot_frame, pelvis_frame, tibia_frame
 
-SEGMENT_BODY = {1: "foot", 2: "tibia", 3: "patella", 4: "femur", 5: "pelvis"}
-
 
 def segment_frames(lm: dict[str, np.ndarray]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Body frames (R, o) of pelvis, femur, tibia and foot from one set of landmarks.
