@@ -32,7 +32,7 @@ __all__ = [
     "Joint", "JOINTS", "COORDINATES", "ROTATIONAL_COORDINATES", "TRANSLATIONAL_COORDINATES",
     "KNEE_TRANSLATION", "ANKLE_TRANSLATIONS", "JOINT_SEGMENTS", "JOINT_COORDINATES", "JOINT_ROTATIONS", "JOINT_CENTRE_COORDINATES", "ANKLE_FRAME_JOINT", "FLEXION_SIGN",
     "BODY_LINKS", "PELVIS_COORDINATES", "PELVIS_Q_LABELS", "NQ", "NV", "Q_INDEX", "V_INDEX",
-    "KNEE_ANTERIOR_PER_RAD", "apply_knee_rollback",
+    "KNEE_ANTERIOR_PER_RAD", "apply_knee_rollback", "as_configurations",
 ]
 
 
@@ -126,3 +126,16 @@ def apply_knee_rollback(q: np.ndarray | None, v: np.ndarray | None = None, a: np
     for x in (v, a):
         if x is not None:
             x[..., V_INDEX[KNEE_TRANSLATION]] = KNEE_ANTERIOR_PER_RAD * x[..., V_INDEX["knee_flexion"]]
+
+
+def as_configurations(q) -> np.ndarray:
+    """q given as (F, 20) or (20,) as a float (F, 20) array; ``ValueError`` for another shape or
+    non-finite values (naming the frames)."""
+    q = np.asarray(q, float)
+    q2 = np.atleast_2d(q)
+    if q2.ndim != 2 or q2.shape[1] != NQ:
+        raise ValueError(f"q must have shape (frames, {NQ}) or ({NQ},), got {q.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(q2), axis=1))
+    if bad.size:
+        raise ValueError(f"q has non-finite values in frame(s) {bad[:10].tolist()}")
+    return q2

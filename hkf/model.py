@@ -19,6 +19,7 @@ from .coordinates import (
     apply_knee_rollback,
 )
 from .modeldata import load_donor_model
+from .paths import MusclePaths, muscle_paths
 from .urdf_gen.build import build_model_spec
 from .urdf_gen.spec import ModelSpec, sidecar_path
 from .urdf_gen.subject import Subject
@@ -43,6 +44,7 @@ class HkfModel:
     body_joint_ids : body name → id of the joint whose frame is the body frame.
     q_index, v_index : coordinate name → index in q / v (:data:`hkf.coordinates.Q_INDEX`,
         :data:`~hkf.coordinates.V_INDEX`, checked against the Pinocchio model).
+    paths : the muscle path topology (:func:`hkf.paths.muscle_paths` of ``spec``).
     """
 
     pin_model: pin.Model
@@ -52,6 +54,7 @@ class HkfModel:
     body_joint_ids: dict
     q_index: dict
     v_index: dict
+    paths: MusclePaths
 
     @classmethod
     def from_spec(cls, spec: ModelSpec, urdf_text: str | None = None, urdf_path: Path | None = None) -> "HkfModel":
@@ -75,7 +78,7 @@ class HkfModel:
         v_index = {n: model.idx_vs[model.getJointId(n)] for n in COORDINATES}
         if q_index != Q_INDEX or v_index != V_INDEX:
             raise ValueError(f"{where}: joints are not in the q/v order of hkf.coordinates")
-        return cls(model, spec, urdf_path, frame_ids, joint_ids, q_index, v_index)
+        return cls(model, spec, urdf_path, frame_ids, joint_ids, q_index, v_index, muscle_paths(spec))
 
     # --- subject -------------------------------------------------------------
     @property

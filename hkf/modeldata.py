@@ -361,7 +361,7 @@ class WrapCylinderSource:
         insertion: the constrained side.
     muscles : element-name prefixes of the elements that wrap this cylinder on
         one segment: the one that crosses the knee (femur cylinder) or leaves
-        the pelvis (pelvis cylinder), see ``hkf.muscles.path_model``.
+        the pelvis (pelvis cylinder), see ``hkf.paths.muscle_paths``.
     replaces_vias : () or (partition name, first, last): Appendix A via points
         first..last (1-based, path order) of that partition that the surface
         replaces (they sample the same course at the cadaver's pose); the

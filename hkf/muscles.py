@@ -26,138 +26,17 @@ differentiating along ``knee_flexion``.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.sparse as sp
 from scipy.interpolate import CubicSpline
 
-from .coordinates import BODY_LINKS, JOINT_COORDINATES, TRANSLATIONAL_COORDINATES
+from .coordinates import BODY_LINKS, JOINT_COORDINATES, TRANSLATIONAL_COORDINATES, as_configurations
 from .model import HkfModel
+from .paths import MusclePaths
 
 log = logging.getLogger(__name__)
-
-BODY_INDEX = {"pelvis": 0, "femur": 1, "tibia": 2, "foot": 3, "patella": 4}
-_PROXIMAL_OF_KNEE = {0, 1}  # pelvis, femur
-
-
-@dataclass(frozen=True)
-class MusclePaths:
-    """Fixed path topology of a model, flattened for vectorised evaluation.
-
-    Points are numbered 0..P−1 (all elements' path points, then one wrap-sphere
-    centre per sphere-wrapping element, then two femur-fixed points per
-    cylinder-wrapping element: the centre C and C + radius·axis, which carry
-    the cylinder's reaction); segments join consecutive points of an element.
-    """
-
-    point_body: np.ndarray  # (P,) index into BODY_INDEX order
-    point_local: np.ndarray  # (P, 3) m, body frame (patella frame for patella points)
-    seg_a: np.ndarray  # (S,) first point of each segment
-    seg_b: np.ndarray  # (S,) second point
-    seg_element: np.ndarray  # (S,) element of each segment
-    wrap_seg: np.ndarray  # (W,) segment indices that may wrap the femoral sphere
-    wrap_centre_point: np.ndarray  # (W,) point index of the sphere centre for each
-    wrap_radius_m: float
-    n_elements: int
-    to_elements: sp.csr_matrix  # (n, P) sums point quantities per element
-    seg_to_elements: sp.csr_matrix  # (n, S) sums segment quantities per element
-    knee_cross_seg: np.ndarray  # (n,) segment that crosses the knee, −1 if none
-    patella_table: tuple  # (angles, distal (n,3), tilt (n,))
-    tuberosity_m: np.ndarray  # (3,) tibia frame
-    # Wrap cylinders (SPEC §8, models/wrap_surfaces.csv), one row per wrapping element:
-    cyl_seg: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K,) segment that may wrap
-    cyl_centre_point: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K,) point C on the axis
-    cyl_axis_point: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K,) point C + radius·axis
-    cyl_radius_m: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,)
-    cyl_sense: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (K,) ±1 about the axis
-
-
-def path_model(model: HkfModel) -> MusclePaths:
-    """The (cached) :class:`MusclePaths` of a model."""
-    cached = getattr(model, "_muscle_paths", None)
-    if cached is not None:
-        return cached
-    m = model.spec.muscles
-    body, local, elem_of_point = [], [], []
-    seg_a, seg_b, seg_el, wrap_seg, knee_cross, hip_cross = [], [], [], [], [], []
-    for e, path in enumerate(m.paths):
-        start = len(body)
-        for b, p in path:
-            body.append(BODY_INDEX[b])
-            local.append(p)
-            elem_of_point.append(e)
-        cross = hip = -1
-        for k in range(len(path) - 1):
-            seg_a.append(start + k)
-            seg_b.append(start + k + 1)
-            seg_el.append(e)
-            if path[k][0] == "pelvis" and path[k + 1][0] != "pelvis":
-                hip = len(seg_a) - 1
-            prox_a = BODY_INDEX[path[k][0]] in _PROXIMAL_OF_KNEE
-            prox_b = BODY_INDEX[path[k + 1][0]] in _PROXIMAL_OF_KNEE
-            if prox_a != prox_b:
-                if cross >= 0:
-                    raise ValueError(f"muscle element '{m.names[e]}' crosses the knee twice")
-                cross = len(seg_a) - 1
-        knee_cross.append(cross)
-        hip_cross.append(hip)
-        if m.wraps_femoral_sphere[e]:
-            wrap_seg.append(cross)  # the segment into the patella
-    centres = []
-    for s in wrap_seg:
-        centres.append(len(body))
-        body.append(BODY_INDEX["femur"])
-        local.append(model.spec.wrap_centre_m)
-        elem_of_point.append(seg_el[s])
-    cyl_seg, cyl_c, cyl_a, cyl_r, cyl_s = [], [], [], [], []
-    for cyl in model.spec.wrap_cylinders:
-        # A pelvis cylinder takes the segment that leaves the pelvis (crosses the
-        # hip), a femur one the segment that crosses the knee.
-        crossing, joint = (hip_cross, "hip") if cyl.body == "pelvis" else (knee_cross, "knee")
-        for e in cyl.elements:
-            s = crossing[e]
-            if s < 0 or s in wrap_seg or s in cyl_seg:
-                raise ValueError(f"'{m.names[e]}' cannot wrap cylinder '{cyl.name}': its {joint}-crossing "
-                                 "segment is missing or already wraps a surface")
-            cyl_seg.append(s)
-            for store, p in ((cyl_c, cyl.centre_m), (cyl_a, cyl.centre_m + cyl.radius_m * cyl.axis)):
-                store.append(len(body))
-                body.append(BODY_INDEX[cyl.body])
-                local.append(p)
-                elem_of_point.append(e)
-            cyl_r.append(cyl.radius_m)
-            cyl_s.append(cyl.sense)
-    P = len(body)
-    to_elements = sp.csr_matrix((np.ones(P), (np.array(elem_of_point), np.arange(P))), shape=(m.n_elements, P))
-    pat = model.spec.patella
-    paths = MusclePaths(
-        point_body=np.array(body),
-        point_local=np.array(local, dtype=float),
-        seg_a=np.array(seg_a),
-        seg_b=np.array(seg_b),
-        seg_element=np.array(seg_el),
-        wrap_seg=np.array(wrap_seg, dtype=int),
-        wrap_centre_point=np.array(centres, dtype=int),
-        wrap_radius_m=float(model.spec.wrap_radius_m),
-        n_elements=m.n_elements,
-        to_elements=to_elements,
-        seg_to_elements=sp.csr_matrix(
-            (np.ones(len(seg_el)), (np.array(seg_el), np.arange(len(seg_el)))), shape=(m.n_elements, len(seg_el))
-        ),
-        knee_cross_seg=np.array(knee_cross),
-        patella_table=(pat.knee_flexion_rad, pat.distal_m, pat.tilt_rad),
-        tuberosity_m=np.asarray(pat.tuberosity_m, float),
-        cyl_seg=np.array(cyl_seg, dtype=int),
-        cyl_centre_point=np.array(cyl_c, dtype=int),
-        cyl_axis_point=np.array(cyl_a, dtype=int),
-        cyl_radius_m=np.array(cyl_r, dtype=float),
-        cyl_sense=np.array(cyl_s, dtype=float),
-    )
-    object.__setattr__(model, "_muscle_paths", paths)
-    return paths
-
 
 # --- patella (SPEC §8) --------------------------------------------------------
 
@@ -201,17 +80,6 @@ class PathState:
     body_R: np.ndarray  # (F, 4, 3, 3) rigid body rotations
     body_o: np.ndarray  # (F, 4, 3) rigid body origins
     dpoint_dflex: np.ndarray  # (F, P, 3) ∂X/∂θ_knee of patella points (lab axes), 0 elsewhere
-
-
-def _as_frames(q: np.ndarray, nq: int) -> np.ndarray:
-    q = np.asarray(q, float)
-    q2 = np.atleast_2d(q)
-    if q2.ndim != 2 or q2.shape[1] != nq:
-        raise ValueError(f"q must have shape (frames, {nq}) or ({nq},), got {q.shape}")
-    bad = np.flatnonzero(~np.all(np.isfinite(q2), axis=1))
-    if bad.size:
-        raise ValueError(f"q has non-finite values in frame(s) {bad[:10].tolist()}")
-    return q2
 
 
 def _body_poses(model: HkfModel, q: np.ndarray, jacobians: bool):
@@ -409,16 +277,6 @@ def _segments(paths: MusclePaths, X: np.ndarray, femur_R: np.ndarray, ends: bool
     return seg_len, grad
 
 
-def element_lengths(model: HkfModel, q: np.ndarray) -> np.ndarray:
-    """Musculotendon path lengths (frames, elements) in m at configurations q (frames, 20)."""
-    q = _as_frames(q, model.pin_model.nq)
-    paths = path_model(model)
-    R, o, _ = _body_poses(model, q, jacobians=False)
-    st = _path_state(model, paths, q, R, o)
-    seg_len, _ = _segments(paths, st.points, R[:, 1])
-    return _per_element(paths, seg_len)
-
-
 def _per_element(paths: MusclePaths, seg_len: np.ndarray) -> np.ndarray:
     return (paths.seg_to_elements @ seg_len.T).T
 
@@ -450,7 +308,58 @@ def patellar_tendon_ratio(extensor_flexion_arms_m: np.ndarray, tendon_flexion_ar
     return ratio
 
 
-def moment_arms(model: HkfModel, q: np.ndarray, return_lengths: bool = False):
+#: Frames per forward-kinematics chunk of :func:`muscle_geometry`: bounds the (chunk, points, 3, 3)
+#: and (chunk, elements, 24) intermediates (about 20 MB at 256 frames) whatever the trial's length.
+GEOMETRY_CHUNK_FRAMES = 256
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Muscle geometry of a motion, from one forward-kinematics pass of the path points.
+
+    Shapes: F frames, n elements, nv = 19 velocity coordinates.
+
+    Attributes
+    ----------
+    lengths_m : (F, n) musculotendon path lengths, m.
+    moment_arms_m : (F, n, nv) moment arms of :func:`moment_arms` (knee extensors
+        through the patellar tendon), m: generalized force per N of tension.
+    knee_point_m : (F, n, 3) where each knee-crossing element pulls the shank
+        (tibia frame, from the tibia origin), m; zero for elements that do not
+        cross the knee (:func:`knee_crossing_lines`).
+    knee_force : (F, n, 3) that pull per N of element tension, tibia frame (N/N).
+    """
+
+    lengths_m: np.ndarray
+    moment_arms_m: np.ndarray
+    knee_point_m: np.ndarray
+    knee_force: np.ndarray
+
+
+def muscle_geometry(model: HkfModel, q: np.ndarray, *, chunk_frames: int = GEOMETRY_CHUNK_FRAMES) -> Geometry:
+    """Lengths, moment arms and knee-crossing lines of every element at q (frames, 20) or (20,).
+
+    One Pinocchio pass (placements and Jacobians of the four bodies) per frame,
+    evaluated ``chunk_frames`` frames at a time, so memory stays bounded for
+    long trials. What depends on the geometry only, computed once and shared
+    by both contact conditions of a trial (:func:`hkf.study.analyse_trial`).
+    """
+    q = as_configurations(q)
+    if chunk_frames < 1:
+        raise ValueError(f"chunk_frames must be >= 1, got {chunk_frames}")
+    parts = [_geometry_chunk(model, q[i:i + chunk_frames], arms=True, lines=True)
+             for i in range(0, len(q), chunk_frames)]
+    return Geometry(*(np.concatenate(x) for x in zip(*parts)))
+
+
+def element_lengths(model: HkfModel, q: np.ndarray) -> np.ndarray:
+    """Musculotendon path lengths (frames, elements) in m at configurations q (frames, 20)."""
+    q = as_configurations(q)
+    return np.concatenate([_geometry_chunk(model, q[i:i + GEOMETRY_CHUNK_FRAMES])[0]
+                           for i in range(0, len(q), GEOMETRY_CHUNK_FRAMES)])
+
+
+def moment_arms(model: HkfModel, q: np.ndarray) -> np.ndarray:
     """Moment arms (frames, elements, nv) in m: generalized force per N of tension.
 
     r = −∂l/∂v, exact, for every element and coordinate except the knee
@@ -460,32 +369,76 @@ def moment_arms(model: HkfModel, q: np.ndarray, return_lengths: bool = False):
     those columns are that ratio times the tendon's own generalized force. The
     knee-flexion column stays −∂l/∂θ (the ratio is defined from it), so the
     optimiser and the tibial free body (:func:`knee_crossing_lines`) see the same
-    extensor moments on every knee axis.
+    extensor moments on every knee axis. ``muscle_geometry(model, q).moment_arms_m``
+    is the same, with the lengths and knee lines of the same pass.
 
     Parameters
     ----------
     model : HkfModel
     q : (frames, 20) or (20,) configurations.
-    return_lengths : also return the path lengths (frames, elements), m.
     """
-    return _moment_arms(model, q, return_lengths, through_tendon=True)
+    return _chunked_arms(model, q, through_tendon=True)
 
 
-def path_moment_arms(model: HkfModel, q: np.ndarray, return_lengths: bool = False):
+def path_moment_arms(model: HkfModel, q: np.ndarray) -> np.ndarray:
     """Exact path moment arms r = −∂l/∂v (frames, elements, nv) in m, for every element and coordinate.
 
     The tendon-excursion quantity (thesis Eq 5.3): equal to :func:`moment_arms`
     except on the knee extensors' knee adduction, rotation and translation.
     """
-    return _moment_arms(model, q, return_lengths, through_tendon=False)
+    return _chunked_arms(model, q, through_tendon=False)
 
 
-def _moment_arms(model: HkfModel, q: np.ndarray, return_lengths: bool, through_tendon: bool):
-    q = _as_frames(q, model.pin_model.nq)
-    paths = path_model(model)
-    R, o, J = _body_poses(model, q, jacobians=True)
+def knee_crossing_lines(model: HkfModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lines of action on the tibia side of every element that crosses the knee.
+
+    For a unit tension, the force on the shank subtree (tibia + foot) acts at
+    ``point`` with the vector ``force`` (toward the proximal side). For most
+    elements that is the unit direction of the path segment that crosses the
+    joint, from its distal point toward the proximal one or, where it wraps a
+    femoral cylinder, toward the tangent point; where it wraps a cylinder on the
+    tibia, from the first contact point. Knee extensors act through the patellar
+    tendon: at the tibial tuberosity, toward the distal patellar pole, with the
+    tendon tension of :func:`patellar_tendon_ratio` (not 1: the patellofemoral
+    contact carries the rest). Elements that do not cross the knee have zero force.
+
+    Returns
+    -------
+    point_m (frames, elements, 3), force (frames, elements, 3): in the tibia
+    frame, points relative to the tibia origin (m), forces per N of element
+    tension (N/N); :attr:`Geometry.knee_point_m` and :attr:`Geometry.knee_force`
+    of :func:`muscle_geometry`.
+    """
+    geometry = muscle_geometry(model, q)
+    return geometry.knee_point_m, geometry.knee_force
+
+
+def _chunked_arms(model: HkfModel, q: np.ndarray, through_tendon: bool) -> np.ndarray:
+    q = as_configurations(q)
+    return np.concatenate([_geometry_chunk(model, q[i:i + GEOMETRY_CHUNK_FRAMES], arms=True,
+                                           through_tendon=through_tendon)[1]
+                           for i in range(0, len(q), GEOMETRY_CHUNK_FRAMES)])
+
+
+def _geometry_chunk(model: HkfModel, q: np.ndarray, *, arms: bool = False, lines: bool = False,
+                    through_tendon: bool = True):
+    """(lengths, moment arms or None, knee points or None, knee forces or None) of the frames q (F, 20)."""
+    paths = model.paths
+    R, o, J = _body_poses(model, q, jacobians=arms)
     st = _path_state(model, paths, q, R, o)
-    seg_len, grad = _segments(paths, st.points, R[:, 1])  # grad = ∂l/∂X per point
+    seg_len, grad, gA, gB, T1, T2 = _segments(paths, st.points, R[:, 1], ends=True)  # grad = ∂l/∂X per point
+    lengths = _per_element(paths, seg_len)
+    if not arms:
+        return lengths, None, None, None
+    r = _arms(model, paths, q, R, o, J, st, grad, through_tendon)
+    if not lines:
+        return lengths, r, None, None
+    point, force = _crossing_lines(model, paths, q, R, o, st.points, gA, gB, T1, T2, r)
+    return lengths, r, point, force
+
+
+def _arms(model: HkfModel, paths: MusclePaths, q, R, o, J, st: PathState, grad, through_tendon: bool) -> np.ndarray:
+    """Moment arms (F, n, nv), m, from the point gradients ∂l/∂X and the body Jacobians."""
     F, P = grad.shape[:2]
     nv = model.pin_model.nv
     # Per element and rigid body: force-like Σg and moment Σ(X−o)×g, so that
@@ -514,9 +467,41 @@ def _moment_arms(model: HkfModel, q: np.ndarray, return_lengths: bool, through_t
         ratio = patellar_tendon_ratio(arms[:, ext, model.v_index["knee_flexion"]], tendon[:, model.v_index["knee_flexion"]])
         cols = [model.v_index[c] for c in JOINT_COORDINATES["knee"] if c != "knee_flexion"]
         arms[:, ext[:, None], cols] = ratio[:, :, None] * tendon[:, None, cols]
-    if return_lengths:
-        return arms, _per_element(paths, seg_len)
     return arms
+
+
+def _crossing_lines(model: HkfModel, paths: MusclePaths, q, R, o, X, gA, gB, T1, T2, arms):
+    """Knee-crossing lines (:func:`knee_crossing_lines`) from one pass' body poses, points (F, P, 3),
+    segment-end gradients and contact points (:func:`_segments` with ``ends``) and moment arms
+    (their knee-flexion column defines the tendon ratio)."""
+    n = paths.n_elements
+    point = np.zeros((len(q), n, 3))
+    direction = np.zeros((len(q), n, 3))
+    crossing = paths.knee_cross_seg >= 0
+    seg = paths.knee_cross_seg[crossing]
+    a, b = paths.seg_a[seg], paths.seg_b[seg]
+    distal_is_b = paths.point_body[a] < 2  # path runs proximal → distal
+    pd = np.where(distal_is_b, b, a)
+    # The shank is pulled along the free span of the crossing segment: from its
+    # distal point toward the proximal one or a femoral cylinder's tangent point;
+    # where it wraps a cylinder on the shank, from that cylinder's first contact
+    # point toward the proximal point.
+    on_shank = np.isin(seg, paths.cyl_seg[paths.point_body[paths.cyl_centre_point] >= 2])
+    db = distal_is_b[None, :, None]
+    point[:, crossing] = np.where(on_shank[None, :, None], np.where(db, T1[:, seg], T2[:, seg]), X[:, pd])
+    direction[:, crossing] = np.where(on_shank[None, :, None], np.where(db, gA[:, seg], gB[:, seg]),
+                                      -np.where(db, gB[:, seg], gA[:, seg]))
+    ext = np.flatnonzero(model.spec.muscles.wraps_femoral_sphere)
+    if ext.size:
+        tt, u = _tendon_line(model, paths, q, R, o)
+        # Tendon arm about the knee-flexion joint axis (−z of the femur, through the KJC).
+        kjc = o[:, 1] + R[:, 1] @ model.spec.joint_origins_m["knee_flexion"]
+        tendon_flexion = -np.einsum("fi,fi->f", R[:, 1, :, 2], np.cross(tt - kjc, u))
+        ratio = patellar_tendon_ratio(arms[:, ext, model.v_index["knee_flexion"]], tendon_flexion)
+        point[:, ext] = tt[:, None]
+        direction[:, ext] = ratio[:, :, None] * u[:, None]
+    Rt, ot = R[:, 2], o[:, 2]
+    return np.einsum("fji,fnj->fni", Rt, point - ot[:, None]), np.einsum("fji,fnj->fni", Rt, direction)
 
 
 def moment_arms_tendon_excursion(
@@ -531,7 +516,7 @@ def moment_arms_tendon_excursion(
     shrink together. Each column is a partial derivative, like
     :func:`moment_arms`. Returns (frames, elements, nv), m.
     """
-    q = _as_frames(q, model.pin_model.nq)
+    q = as_configurations(q)
     pm = model.pin_model
     if step_m is None:
         step_m = 0.01 * step_rad
@@ -547,63 +532,3 @@ def moment_arms_tendon_excursion(
     return out
 
 
-def knee_crossing_lines(model: HkfModel, q: np.ndarray, moment_arms_m: np.ndarray | None = None):
-    """Lines of action on the tibia side of every element that crosses the knee.
-
-    For a unit tension, the force on the shank subtree (tibia + foot) acts at
-    ``point`` with the vector ``force`` (toward the proximal side). For most
-    elements that is the unit direction of the path segment that crosses the
-    joint, from its distal point toward the proximal one or, where it wraps a
-    femoral cylinder, toward the tangent point; where it wraps a cylinder on the
-    tibia, from the first contact point. Knee extensors act through the patellar
-    tendon: at the tibial tuberosity, toward the distal patellar pole, with the
-    tendon tension of :func:`patellar_tendon_ratio` (not 1: the patellofemoral
-    contact carries the rest). Elements that do not cross the knee have zero force.
-
-    Parameters
-    ----------
-    model, q : the model and (frames, 20) configurations.
-    moment_arms_m : :func:`moment_arms` of q if already computed (its knee
-        flexion column defines the tendon ratio); computed when omitted.
-
-    Returns
-    -------
-    point_m (frames, elements, 3), force (frames, elements, 3): in the tibia
-    frame, points relative to the tibia origin (m), forces per N of element
-    tension (N/N).
-    """
-    q = _as_frames(q, model.pin_model.nq)
-    paths = path_model(model)
-    R, o, _ = _body_poses(model, q, jacobians=False)
-    st = _path_state(model, paths, q, R, o)
-    X = st.points
-    n = paths.n_elements
-    point = np.zeros((len(q), n, 3))
-    direction = np.zeros((len(q), n, 3))
-    crossing = paths.knee_cross_seg >= 0
-    seg = paths.knee_cross_seg[crossing]
-    a, b = paths.seg_a[seg], paths.seg_b[seg]
-    distal_is_b = paths.point_body[a] < 2  # path runs proximal → distal
-    pd = np.where(distal_is_b, b, a)
-    # The shank is pulled along the free span of the crossing segment: from its
-    # distal point toward the proximal one or a femoral cylinder's tangent point;
-    # where it wraps a cylinder on the shank, from that cylinder's first contact
-    # point toward the proximal point.
-    _, _, gA, gB, T1, T2 = _segments(paths, X, R[:, 1], ends=True)
-    on_shank = np.isin(seg, paths.cyl_seg[paths.point_body[paths.cyl_centre_point] >= 2])
-    db = distal_is_b[None, :, None]
-    point[:, crossing] = np.where(on_shank[None, :, None], np.where(db, T1[:, seg], T2[:, seg]), X[:, pd])
-    direction[:, crossing] = np.where(on_shank[None, :, None], np.where(db, gA[:, seg], gB[:, seg]),
-                                      -np.where(db, gB[:, seg], gA[:, seg]))
-    ext = np.flatnonzero(model.spec.muscles.wraps_femoral_sphere)
-    if ext.size:
-        arms = moment_arms(model, q) if moment_arms_m is None else np.asarray(moment_arms_m)
-        tt, u = _tendon_line(model, paths, q, R, o)
-        # Tendon arm about the knee-flexion joint axis (−z of the femur, through the KJC).
-        kjc = o[:, 1] + R[:, 1] @ model.spec.joint_origins_m["knee_flexion"]
-        tendon_flexion = -np.einsum("fi,fi->f", R[:, 1, :, 2], np.cross(tt - kjc, u))
-        ratio = patellar_tendon_ratio(arms[:, ext, model.v_index["knee_flexion"]], tendon_flexion)
-        point[:, ext] = tt[:, None]
-        direction[:, ext] = ratio[:, :, None] * u[:, None]
-    Rt, ot = R[:, 2], o[:, 2]
-    return np.einsum("fji,fnj->fni", Rt, point - ot[:, None]), np.einsum("fji,fnj->fni", Rt, direction)

@@ -26,7 +26,7 @@ from .model import HkfModel
 from .modeldata import number, read_table
 from .movements import Phases
 from .muscle_forces import MuscleForces, static_optimization
-from .muscles import knee_crossing_lines, moment_arms
+from .muscles import muscle_geometry
 from .optimization import ReserveReport
 from .tibial import SHEAR_CONVENTION, TibialContactForce, tibial_contact_force
 
@@ -107,8 +107,7 @@ def analyse_trial(
             progress(message)
 
     step(f"moment arms and knee lines of {model.muscles.n_elements} elements, {len(q)} frames")
-    arms = moment_arms(model, q)  # shared: contact changes the loads, not the geometry
-    lines = knee_crossing_lines(model, q, arms)
+    geometry = muscle_geometry(model, q)  # shared: contact changes the loads, not the geometry
     runs = {"no_contact": list(wrenches)}
     if contact_pairs:
         runs["contact"] = list(wrenches) + list(contact_pairs)
@@ -117,8 +116,8 @@ def analyse_trial(
         step(f"{condition}: inverse dynamics, static optimization, tibial force")
         loads = inverse_dynamics(model, q, v, a, wrenches=loads_in)
         forces = static_optimization(model, q, loads.tau, specific_tension_n_per_cm2=specific_tension_n_per_cm2,
-                                     moment_arms_m=arms, **optimization_options)
-        tibial = tibial_contact_force(model, q, loads, forces.forces_n, crossing_lines=lines)
+                                     moment_arms_m=geometry.moment_arms_m, **optimization_options)
+        tibial = tibial_contact_force(model, q, loads, forces.forces_n, geometry=geometry)
         conditions[condition] = ConditionResult(condition, loads, forces, tibial)
         if not forces.solution.feasible.all():
             log.warning("%s (%s): frames need reserve actuators (muscles too weak at σ = %g N/cm²)\n%s",

@@ -23,7 +23,8 @@ import numpy as np
 
 from .dynamics import InverseDynamicsResult
 from .model import HkfModel
-from .muscles import _as_frames, knee_crossing_lines
+from .coordinates import as_configurations
+from .muscles import Geometry, muscle_geometry
 
 
 #: Sign convention of every reported tibial force (headers, summaries, docs/validation.md).
@@ -67,7 +68,7 @@ def tibial_contact_force(
     q: np.ndarray,
     knee_loads: InverseDynamicsResult,
     muscle_forces_n: np.ndarray,
-    crossing_lines: tuple | None = None,
+    geometry: Geometry | None = None,
 ) -> TibialContactForce:
     """Tibial contact force from the RNEA knee load and the muscle forces.
 
@@ -78,11 +79,11 @@ def tibial_contact_force(
     knee_loads : internal inverse-dynamics result of the same frames (its
         ``knee.force`` / ``knee.moment`` in the tibia frame at the tibia origin).
     muscle_forces_n : (F, elements) tensions (N, ≥ 0).
-    crossing_lines : :func:`~hkf.muscles.knee_crossing_lines` of q if already
-        computed (it depends on the geometry only, e.g. shared by two contact
-        conditions).
+    geometry : :func:`~hkf.muscles.muscle_geometry` of q if already computed
+        (its knee-crossing lines depend on the geometry only, e.g. shared by two
+        contact conditions).
     """
-    q = _as_frames(q, model.pin_model.nq)
+    q = as_configurations(q)
     F = len(q)
     if knee_loads.external or knee_loads.normalized:
         raise ValueError("tibial_contact_force needs the internal, SI inverse-dynamics result")
@@ -95,7 +96,8 @@ def tibial_contact_force(
     if bad.size:
         raise ValueError(f"muscle_forces_n has non-finite values in frame(s) {bad[:10].tolist()}")
 
-    point, force_per_n = knee_crossing_lines(model, q) if crossing_lines is None else crossing_lines  # tibia frame
+    geometry = muscle_geometry(model, q) if geometry is None else geometry
+    point, force_per_n = geometry.knee_point_m, geometry.knee_force  # tibia frame
     per_muscle = forces[:, :, None] * force_per_n  # (F, n, 3) force of each muscle on the shank
     muscle_force = per_muscle.sum(1)
     contact = knee_loads.knee.force - muscle_force

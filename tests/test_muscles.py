@@ -10,8 +10,8 @@ from hkf.muscles import (
     knee_crossing_lines,
     moment_arms,
     moment_arms_tendon_excursion,
+    muscle_geometry,
     path_moment_arms,
-    path_model,
     patella_pose,
 )
 from hkf.testing import random_configurations
@@ -55,7 +55,7 @@ def test_exact_moment_arms_match_central_differences(model):
 def test_exact_moment_arms_with_wrapping_active(male):
     """Deep flexion, where the extensors wrap the femoral sphere."""
     q = random_configurations(male, 8, seed=2, knee_flexion_deg=(125.0, 160.0))
-    paths = path_model(male)
+    paths = male.paths
     from hkf.muscles import _body_poses, _path_state, _sphere_wrap
 
     R, o, _ = _body_poses(male, q, False)
@@ -127,7 +127,7 @@ def test_sphere_wrap_against_brute_force_geodesic():
 
 
 def test_patella_pose_derivative_is_exact(male):
-    paths = path_model(male)
+    paths = male.paths
     theta = np.radians([10.0, 60.0, 100.0, 150.0, 168.0])
     o, R, do, dR = patella_pose(paths, theta)
     h = 1e-6
@@ -138,7 +138,7 @@ def test_patella_pose_derivative_is_exact(male):
 
 
 def test_patellar_tendon_length_is_kept_at_the_table_rows(male):
-    paths = path_model(male)
+    paths = male.paths
     angles, distal, _ = paths.patella_table
     lengths = np.linalg.norm(distal - paths.tuberosity_m, axis=1)
     assert np.ptp(lengths) < 1e-6
@@ -243,3 +243,20 @@ def test_bad_q_is_named(male):
         moment_arms(male, q)
     with pytest.raises(ValueError, match="shape"):
         moment_arms(male, q[:, :10])
+
+
+def test_geometry_pass_does_not_depend_on_the_chunking(male):
+    """One chunked pass (muscle_geometry) gives the same numbers whatever the chunk size, and the
+    lengths of the forward-kinematics-only pass (element_lengths) and the moment arms of moment_arms."""
+    q = random_configurations(male, 11, seed=5)
+    whole = muscle_geometry(male, q)
+    assert whole.lengths_m.shape == (11, 161) and whole.moment_arms_m.shape == (11, 161, 19)
+    assert whole.knee_point_m.shape == whole.knee_force.shape == (11, 161, 3)
+    for chunk in (1, 4):
+        part = muscle_geometry(male, q, chunk_frames=chunk)
+        for name in ("lengths_m", "moment_arms_m", "knee_point_m", "knee_force"):
+            np.testing.assert_array_equal(getattr(part, name), getattr(whole, name), err_msg=name)
+    np.testing.assert_allclose(whole.lengths_m, element_lengths(male, q), rtol=1e-14, atol=0)
+    np.testing.assert_array_equal(whole.moment_arms_m, moment_arms(male, q))
+    with pytest.raises(ValueError, match="chunk_frames"):
+        muscle_geometry(male, q, chunk_frames=0)

@@ -44,7 +44,7 @@ def test_extensor_knee_moments_equal_the_tendon_force_moments(model, knee_deg):
     tension = np.zeros(model.muscles.n_elements)
     tension[ext] = rng.uniform(50.0, 800.0, ext.size)
     arms = moment_arms(model, q)
-    point, force_per_n = knee_crossing_lines(model, q, arms)
+    point, force_per_n = knee_crossing_lines(model, q)
     optimiser = arms[0].T @ tension  # (nv,)
     tendon = force_per_n[0, ext].T @ tension[ext]  # (3,) tibia frame, all extensors act at the tuberosity
     assert np.allclose(point[0, ext], point[0, ext[0]])

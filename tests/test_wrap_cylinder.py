@@ -14,8 +14,7 @@ import pytest
 from hkf.model import build_model
 from hkf.modeldata import ModelDataError, load_wrap_surfaces
 from hkf.muscles import (
-    _body_poses, _cylinder_wrap, _path_state, element_lengths, knee_crossing_lines, moment_arms, path_model,
-    path_moment_arms,
+    _body_poses, _cylinder_wrap, _path_state, element_lengths, knee_crossing_lines, moment_arms, path_moment_arms,
 )
 from hkf.testing import random_configurations
 from hkf.urdf_gen.spec import ModelSpec
@@ -117,7 +116,7 @@ def model(request):
 
 
 def cylinder_wrap_mask(m, q):
-    paths = path_model(m)
+    paths = m.paths
     Rb, o, _ = _body_poses(m, q, False)
     X = _path_state(m, paths, q, Rb, o).points
     masks = []
@@ -154,7 +153,7 @@ def test_model_path_length_is_continuous_in_knee_flexion(model):
 def test_gastrocnemius_wraps_near_extension_only(model):
     names = model.muscles.names
     q = model.q_reference({"knee_flexion": np.array([0.0, 90.0])}, degrees=True)
-    paths = path_model(model)
+    paths = model.paths
     mask = cylinder_wrap_mask(model, q)
     gm = [k for k, s in enumerate(paths.cyl_seg) if names[paths.seg_element[s]].startswith("Gastrocnemius")]
     assert mask[gm, 0].all() and not mask[gm, 1].any()
@@ -166,14 +165,14 @@ def test_tibial_free_body_sees_the_wrapped_line_of_action(model, knee_deg):
     knee_crossing_lines force on the shank (independent Pinocchio RNEA with fext)."""
     q = model.q_reference({"knee_flexion": knee_deg, "knee_adduction": 2.0}, degrees=True)[None]
     arms = moment_arms(model, q)
-    point, force = knee_crossing_lines(model, q, arms)
+    point, force = knee_crossing_lines(model, q)
     pm = model.pin_model
     d = pm.createData()
     zero = np.zeros(pm.nv)
     pin.forwardKinematics(pm, d, q[0])
     cols = [model.v_index[c] for c in ("knee_flexion", "knee_adduction", "knee_rotation", "knee_anterior")]
     wrapped = cylinder_wrap_mask(model, q)[:, 0]
-    paths = path_model(model)
+    paths = model.paths
     elements = paths.seg_element[paths.cyl_seg[wrapped]]
     assert elements.size
     for e in elements:
@@ -208,7 +207,7 @@ def test_semitendinosus_cylinder_replaces_its_first_via_points(model, tmp_path):
         d = p - cyl.centre_m
         assert np.linalg.norm(d - (d @ cyl.axis) * cyl.axis) == pytest.approx(cyl.radius_m, abs=0.002)
     q = model.q_reference({"knee_flexion": np.array([0.0, 90.0])}, degrees=True)
-    paths = path_model(model)
+    paths = model.paths
     k = list(paths.seg_element[paths.cyl_seg]).index(i)
     assert cylinder_wrap_mask(model, q)[k].tolist() == [True, False]  # on the condyle at 0°, off it at 90°
     arm = moment_arms(model, q)[:, i, model.v_index["knee_flexion"]]
