@@ -38,9 +38,9 @@ DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim_gai
 
 
 def tiled(markers, n):
-    dt = 1.0 / markers.rate
-    time_ = np.concatenate([markers.time + k * (markers.time[-1] + dt) for k in range(n)])
-    return replace(markers, time=time_, data=np.concatenate([markers.data] * n))
+    dt = 1.0 / markers.rate_hz
+    time_ = np.concatenate([markers.time_s + k * (markers.time_s[-1] + dt) for k in range(n)])
+    return replace(markers, time_s=time_, data=np.concatenate([markers.data] * n))
 
 
 def main(argv=None):
@@ -60,13 +60,13 @@ def main(argv=None):
            "force": ["ground_force_vx", "ground_force_vy", "ground_force_vz"],
            "cop": ["ground_force_px", "ground_force_py", "ground_force_pz"],
            "moment": ["ground_torque_x", "ground_torque_y", "ground_torque_z"]}
-    one = kin.time[:151]
+    one = kin.time_s[:151]
     plate = _plate(grf, data, "bench", one, "y", 6.0)
     plate = replace(plate, force_n=np.tile(plate.force_n, (10, 1)), cop_m=np.tile(plate.cop_m, (10, 1)),
                     free_moment_nm=np.tile(plate.free_moment_nm, (10, 1)))
     pairs = normative_contact(model, "FS").pairs(model, kin.q)
     t2 = time.perf_counter()
-    result = analyse_trial(model, "bench", kin.time, kin.q, kin.v, kin.a, [plate], pairs)
+    result = analyse_trial(model, kin, name="bench", wrenches=[plate], contact_pairs=pairs)
     t3 = time.perf_counter()
     inverse_dynamics(model, kin.q, kin.v, kin.a, [plate])
     t4 = time.perf_counter()

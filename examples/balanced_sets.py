@@ -32,18 +32,18 @@ def main(argv=None):
         trial = load_trial(args.trial)
         kin, model = trial.kinematics, trial.model
         try:
-            phases = detect_phases(kin.q[:, model.q_index["knee_flexion"]], kin.rate)
+            phases = detect_phases(kin.q[:, model.q_index["knee_flexion"]], kin.rate_hz)
         except ValueError:  # e.g. walking: no plateau of knee flexion
             phases = None
         pairs = trial_contact_pairs(trial, phases.mask("ascent") if phases is not None else None)
-        name, inputs = trial.name, (kin.time, kin.q, kin.v, kin.a, trial.plates, pairs)
+        name, motion, wrenches = trial.name, kin, trial.plates
     else:
         model = hkf.build_model(sex="male")
         mv = synthetic_movement(model, args.posture, rate_hz=args.rate)
-        phases, name = mv.phases, mv.name
-        inputs = (mv.time_s, mv.q, mv.v, mv.a, mv.wrenches_without_contact, mv.contact_pairs)
-    rows = compare_balanced_sets(model, name, *inputs, sets=args.sets, phases=phases,
-                                 specific_tension_n_per_cm2=args.sigma)
+        phases, name, motion = mv.phases, mv.name, mv
+        wrenches, pairs = mv.wrenches_without_contact, mv.contact_pairs
+    rows = compare_balanced_sets(model, motion, name=name, wrenches=wrenches, contact_pairs=pairs, sets=args.sets,
+                                 phases=phases, specific_tension_n_per_cm2=args.sigma)
     print(f"{name}: balanced-coordinate sets at sigma = {args.sigma:g} N/cm²\n")
     print(format_balanced_sets(rows))
     return rows

@@ -86,7 +86,7 @@ def main(argv=None) -> int:
                 task = E.read_emg(csv, {s: s for s in SITES}, rate_hz=RATE)
             percent_mvc = E.process_emg(task, mvc, delay_s=E.THESIS_DELAY_S)  # 2.
             first = first or percent_mvc
-            percent, curve = E.time_normalise(percent_mvc.time, percent_mvc.data, *PHASE)  # 3.
+            percent, curve = E.time_normalise(percent_mvc.time_s, percent_mvc.data, *PHASE)  # 3.
             curves.append(curve)
         curves = np.array(curves)  # (reps, 101, sites)
         reference[p] = curves[:, :, 0]

@@ -23,8 +23,8 @@ def main(argv=None):
     print("sigma N/cm2 | condition  | COMP | AP    | ML    | infeasible")
     rows = []
     for sigma in SPECIFIC_TENSIONS_N_PER_CM2:
-        result = analyse_trial(model, mv.name, mv.time_s, mv.q, mv.v, mv.a, mv.wrenches_without_contact,
-                               mv.contact_pairs, posture=mv.posture, phases=mv.phases, synthetic=True,
+        result = analyse_trial(model, mv, name=mv.name, wrenches=mv.wrenches_without_contact, contact_pairs=mv.contact_pairs,
+                               posture=mv.posture, phases=mv.phases, synthetic=True,
                                specific_tension_n_per_cm2=sigma)
         for s in summarise(result):
             rows.append((sigma, s))

@@ -70,13 +70,13 @@ def main(argv=None):
     trial = load_trial(trial_file)
     loads = inverse_dynamics(trial.model, trial.kinematics.q, trial.kinematics.v, trial.kinematics.a, trial.plates)
     peer = read_mot(data / "opensim_inverse_dynamics.sto")
-    t = trial.kinematics.time
-    inside = (t >= peer.time[0]) & (t <= peer.time[-1]) & trial.plates[0].loaded
+    t = trial.kinematics.time_s
+    inside = (t >= peer.time_s[0]) & (t <= peer.time_s[-1]) & trial.plates[0].loaded
     ik = read_mot(data / "subject01_walk1_ik.mot")
     named = trial.kinematics.coordinates(degrees=True)
     window = (t > 0.4 - 1e-6) & (t < 1.6 + 1e-6)
-    knee_diff = named["knee_flexion"][window] + np.interp(t[window], ik.time, ik.column("knee_angle_r"))
-    hip_ours, hip_ik = named["hip_flexion"][window], np.interp(t[window], ik.time, ik.column("hip_flexion_r"))
+    knee_diff = named["knee_flexion"][window] + np.interp(t[window], ik.time_s, ik.column("knee_angle_r"))
+    hip_ours, hip_ik = named["hip_flexion"][window], np.interp(t[window], ik.time_s, ik.column("hip_flexion_r"))
     print(f"angles vs OpenSim IK, 0.4-1.6 s ({trial.kinematics.methods['hip_centre']}):")
     print(f"  knee flexion: RMS {np.sqrt(np.mean(knee_diff ** 2)):.1f}°, mean offset {knee_diff.mean():+.1f}°")
     print(f"  hip flexion: R² {np.corrcoef(hip_ours, hip_ik)[0, 1] ** 2:.3f}, "
@@ -87,7 +87,7 @@ def main(argv=None):
     for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1),
                                ("knee_flexion", "knee_angle_r_moment", -1)):  # knee_angle_r: + in extension
         x = sign * loads.coordinate(ours)[inside] / 72.6
-        y = np.interp(t[inside], peer.time, peer.column(theirs)) / 72.6
+        y = np.interp(t[inside], peer.time_s, peer.column(theirs)) / 72.6
         r2 = 1 - np.sum((x - y) ** 2) / np.sum((y - y.mean()) ** 2)
         print(f"  {ours}: R² {r2:.2f}, RMS {np.sqrt(np.mean((x - y) ** 2)):.2f} N·m/kg")
     return status

@@ -7,7 +7,6 @@ import logging
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from .outputs import Terminated, sigterm_as_interrupt
 from .urdf_gen.subject import Subject, SubjectError
@@ -93,7 +92,7 @@ def _trial_and_contact(args):
     args.frames = len(kin.q)
     phases = None
     try:
-        phases = detect_phases(kin.q[:, trial.model.q_index["knee_flexion"]], kin.rate)
+        phases = detect_phases(kin.q[:, trial.model.q_index["knee_flexion"]], kin.rate_hz)
     except ValueError as exc:  # e.g. walking: no plateau of knee flexion
         print(f"  no descent/static/ascent phases ({exc}); summaries use the whole trial")
     ascent = phases.mask("ascent") if phases is not None else None
@@ -107,7 +106,7 @@ def _provenance(kin) -> dict:
 
 def cmd_id(args) -> int:
     from .dynamics import inverse_dynamics
-    from .io import TimeSeries, write_csv, write_sto
+    from .io import write_csv, write_sto
     from .outputs import check_target, output_folder
 
     out = check_target(args.output, overwrite=args.overwrite)  # refuse before the work, not after
@@ -118,19 +117,8 @@ def cmd_id(args) -> int:
         if condition == "contact" and not pairs:
             continue
         loads = inverse_dynamics(trial.model, kin.q, kin.v, kin.a, wrenches)
-        labels, cols = [], []
-        for group in ("hip", "knee", "ankle", "pelvis"):
-            j = getattr(loads, group)
-            for k, c in enumerate(j.coordinates):
-                labels.append(f"{c}_generalized")
-                cols.append(j.generalized[:, k])
-            for name, vec in (("force", j.force), ("moment", j.moment)):
-                for a, axis in enumerate("xyz"):
-                    labels.append(f"{group}_{name}_{axis}_{j.frame}")
-                    cols.append(vec[:, a])
-        tables.append((condition, TimeSeries(kin.time, tuple(labels), np.column_stack(cols), kin.rate,
-                                             ("",) * len(labels), in_degrees=False, header=_provenance(kin),
-                                             name=f"{trial.name}_{condition}_id")))
+        tables.append((condition, loads.to_table(kin.time_s, kin.rate_hz, name=f"{trial.name}_{condition}_id",
+                                                 header=_provenance(kin))))
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
         for condition, series in tables:
             for writer, ext in ((write_sto, "sto"), (write_csv, "csv")):
@@ -149,11 +137,11 @@ def cmd_run(args) -> int:
     print(f"hkf run: {args.trial}")
     trial, pairs, phases = _trial_and_contact(args)
     kin = trial.kinematics
-    print(f"  {len(kin.q)} frames at {kin.rate:g} Hz; contact: {trial.contact.get('source', 'none')}")
+    print(f"  {len(kin.q)} frames at {kin.rate_hz:g} Hz; contact: {trial.contact.get('source', 'none')}")
     for key in ("hip_centre", "knee_centre", "ankle_centre", "crop"):
         print(f"  {key.replace('_', ' ')}: {kin.methods[key]}")
     sigma = float(trial.options.get("specific_tension_n_per_cm2", 30.0))
-    result = analyse_trial(trial.model, trial.name, kin.time, kin.q, kin.v, kin.a, trial.plates, pairs,
+    result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates, contact_pairs=pairs,
                            posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
                            specific_tension_n_per_cm2=sigma, progress=lambda m: print("  " + m, flush=True))
     rows = summarise(result)

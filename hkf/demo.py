@@ -57,8 +57,8 @@ def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, p
         if progress:
             progress(f"[{k + 1}/{len(postures)}] {posture}: synthetic movement, inverse dynamics, static optimization")
         mv = synthetic_movement(model, posture, rate_hz=rate_hz)
-        result = analyse_trial(model, mv.name, mv.time_s, mv.q, mv.v, mv.a, mv.wrenches_without_contact,
-                               mv.contact_pairs, posture=posture, phases=mv.phases, synthetic=True, balanced=balanced)
+        result = analyse_trial(model, mv, name=mv.name, wrenches=mv.wrenches_without_contact, contact_pairs=mv.contact_pairs,
+                               posture=posture, phases=mv.phases, synthetic=True, balanced=balanced)
         write_trial(result, out, plots=plots)
         no, yes = summarise(result)
         rows += [no, yes]

@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from .coordinates import COORDINATES, JOINT_COORDINATES, JOINT_SEGMENTS, PELVIS_COORDINATES, TRANSLATIONAL_COORDINATES
+from .io import TimeSeries
 from .model import HkfModel
 
 __all__ = [
@@ -44,6 +45,8 @@ __all__ = [
     "IntersegmentalPair",
     "JointLoads",
     "InverseDynamicsResult",
+    "JointLoadsPercent",
+    "InverseDynamicsPercent",
     "JOINT_GROUPS",
     "COP_TOLERANCE_M",
     "body_joint_map",
@@ -485,7 +488,6 @@ class InverseDynamicsResult:
         to supply; reported, never balanced by muscles.
     external : False for internal loads (muscles and joint structures, the
         default), True for external loads (= −internal, the thesis' convention).
-    normalized : False for SI; True for the view of :meth:`percent`.
     body_weight_n, height_m : subject used by :meth:`percent`.
     """
 
@@ -497,7 +499,6 @@ class InverseDynamicsResult:
     external: bool
     body_weight_n: float
     height_m: float
-    normalized: bool = False
     dof_names: tuple = field(default=PELVIS_COORDINATES + COORDINATES, repr=False)
 
     @property
@@ -506,37 +507,103 @@ class InverseDynamicsResult:
 
     def coordinate(self, name: str) -> np.ndarray:
         """(N,) generalized force along one coordinate (of :data:`hkf.coordinates.PELVIS_COORDINATES` or
-        :data:`~hkf.coordinates.COORDINATES`)."""
-        if name not in self.dof_names:
-            raise KeyError(f"unknown coordinate '{name}'; known: {self.dof_names}")
-        return self.tau[:, self.dof_names.index(name)]
+        :data:`~hkf.coordinates.COORDINATES`): N·m for rotations, N for translations."""
+        return _dof_column(self.tau, self.dof_names, name)
 
-    def percent(self) -> "InverseDynamicsResult":
-        """Normalised view: forces in %BW, moments in %BW·HT (100 × value / (BW × height)).
+    def percent(self) -> "InverseDynamicsPercent":
+        """The same loads normalised: forces in %BW, moments in %BW·HT (100 × value / (BW × height)).
 
         Generalized forces follow their coordinate: %BW for translations,
         %BW·HT for rotations.
         """
-        if self.normalized:
-            return self
         bw, bwht = self.body_weight_n / 100.0, self.body_weight_n * self.height_m / 100.0
 
         def scale(names):
             return np.array([bw if n in _LINEAR_DOFS else bwht for n in names])
 
-        def joint(j: JointLoads):
-            generalized = j.generalized / scale(j.coordinates)
-            return replace(j, generalized=generalized, force=j.force / bw, moment=j.moment / bwht)
+        def joint(j: JointLoads) -> JointLoadsPercent:
+            return JointLoadsPercent(j.coordinates, j.generalized / scale(j.coordinates), j.force / bw,
+                                     j.moment / bwht, j.frame)
 
-        return replace(
-            self,
-            tau=self.tau / scale(self.dof_names),
+        return InverseDynamicsPercent(
+            tau_pct=self.tau / scale(self.dof_names),
             hip=joint(self.hip),
             knee=joint(self.knee),
             ankle=joint(self.ankle),
             pelvis=joint(self.pelvis),
-            normalized=True,
+            external=self.external,
+            dof_names=self.dof_names,
         )
+
+    def to_table(self, time_s: np.ndarray, rate_hz: float, *, name: str = "", header: dict | None = None) -> TimeSeries:
+        """The loads as a table (:func:`hkf.io.write_sto`, :func:`~hkf.io.write_csv`), SI, one row per frame.
+
+        Per joint group (hip, knee, ankle, pelvis): ``<coordinate>_generalized``
+        for each of its coordinates, then ``<group>_force_<x|y|z>_<frame>`` and
+        ``<group>_moment_<x|y|z>_<frame>`` in the group's body frame (N, N·m).
+        """
+        labels, cols = [], []
+        for group in ("hip", "knee", "ankle", "pelvis"):
+            j = getattr(self, group)
+            for k, c in enumerate(j.coordinates):
+                labels.append(f"{c}_generalized")
+                cols.append(j.generalized[:, k])
+            for quantity, vec in (("force", j.force), ("moment", j.moment)):
+                for a, axis in enumerate("xyz"):
+                    labels.append(f"{group}_{quantity}_{axis}_{j.frame}")
+                    cols.append(vec[:, a])
+        return TimeSeries(time_s, tuple(labels), np.column_stack(cols), rate_hz, ("",) * len(labels),
+                          in_degrees=False, header=dict(header or {}), name=name)
+
+
+@dataclass(frozen=True)
+class JointLoadsPercent:
+    """Loads of one joint group per frame, normalised (:meth:`InverseDynamicsResult.percent`).
+
+    Attributes
+    ----------
+    coordinates : names of the joint's coordinates, in v order.
+    generalized_pct : (N, k) generalized forces: %BW·HT for rotations, %BW for translations.
+    force_pct_bw : (N, 3) net joint force, %BW.
+    moment_pct_bwht : (N, 3) net joint moment, %BW·HT.
+    frame : the body whose axes ``force_pct_bw`` and ``moment_pct_bwht`` are in.
+    """
+
+    coordinates: tuple
+    generalized_pct: np.ndarray
+    force_pct_bw: np.ndarray
+    moment_pct_bwht: np.ndarray
+    frame: str
+
+
+@dataclass(frozen=True)
+class InverseDynamicsPercent:
+    """Inverse dynamics of a trial in %BW and %BW·HT (:meth:`InverseDynamicsResult.percent`).
+
+    Attributes
+    ----------
+    tau_pct : (N, nv) generalized forces, v order: %BW·HT for rotations, %BW for translations.
+    hip, knee, ankle, pelvis : :class:`JointLoadsPercent`, frames as in :class:`InverseDynamicsResult`.
+    external : as in the SI result (internal or external loads).
+    """
+
+    tau_pct: np.ndarray
+    hip: JointLoadsPercent
+    knee: JointLoadsPercent
+    ankle: JointLoadsPercent
+    pelvis: JointLoadsPercent
+    external: bool
+    dof_names: tuple = field(default=PELVIS_COORDINATES + COORDINATES, repr=False)
+
+    def coordinate(self, name: str) -> np.ndarray:
+        """(N,) normalised generalized force along one coordinate (%BW·HT or %BW)."""
+        return _dof_column(self.tau_pct, self.dof_names, name)
+
+
+def _dof_column(tau: np.ndarray, dof_names: tuple, name: str) -> np.ndarray:
+    if name not in dof_names:
+        raise KeyError(f"unknown coordinate '{name}'; known: {dof_names}")
+    return tau[:, dof_names.index(name)]
 
 
 def inverse_dynamics(

@@ -113,7 +113,7 @@ def select_channels(series: TimeSeries, channels: Mapping[str, str] | Sequence[s
         raise EmgError(f"{series.source or 'EMG'}: no channels {missing}; channels present: {list(series.labels)}")
     idx = [series.labels.index(c) for c in mapping]
     return TimeSeries(
-        series.time, tuple(mapping.values()), series.data[:, idx], series.rate,
+        series.time_s, tuple(mapping.values()), series.data[:, idx], series.rate_hz,
         tuple(series.units[i] for i in idx), source=series.source,
     )
 
@@ -153,13 +153,13 @@ def read_emg(
         series = read_c3d(path, up_axis="y").analogs
     else:
         series = read_csv(path, units)
-        step = np.diff(series.time)
+        step = np.diff(series.time_s)
         if step.size and np.ptp(step) > 0.01 * np.mean(step):
             raise LabFileError(
                 f"{path}: time column is not uniformly sampled (steps {step.min():.6g}–{step.max():.6g} s)"
             )
-    if rate_hz is not None and abs(series.rate - rate_hz) > 1e-3 * rate_hz:
-        raise LabFileError(f"{path}: rate_hz={rate_hz} Hz was stated but the file is sampled at {series.rate:.6g} Hz")
+    if rate_hz is not None and abs(series.rate_hz - rate_hz) > 1e-3 * rate_hz:
+        raise LabFileError(f"{path}: rate_hz={rate_hz} Hz was stated but the file is sampled at {series.rate_hz:.6g} Hz")
     return series if channels is None else select_channels(series, channels)
 
 
@@ -172,7 +172,7 @@ def remove_delay(series: TimeSeries, delay_s: float) -> TimeSeries:
     """
     if not (np.isfinite(delay_s) and delay_s >= 0):
         raise EmgError(f"delay_s must be ≥ 0 s, got {delay_s}")
-    return TimeSeries(series.time - delay_s, series.labels, series.data, series.rate, series.units,
+    return TimeSeries(series.time_s - delay_s, series.labels, series.data, series.rate_hz, series.units,
                       source=series.source)
 
 
@@ -218,7 +218,7 @@ def linear_envelope(
 
 
 def _envelopes(series: TimeSeries, **options) -> np.ndarray:
-    return linear_envelope(series.data, series.rate, **options)
+    return linear_envelope(series.data, series.rate_hz, **options)
 
 
 def mvc_amplitudes(
@@ -281,7 +281,7 @@ def normalise_to_mvc(envelope: TimeSeries, mvc: Mapping[str, float]) -> TimeSeri
     if missing:
         raise EmgError(f"no MVC reference for {missing}; references exist for {sorted(mvc)}")
     scale = np.array([100.0 / mvc[m] for m in envelope.labels])
-    return TimeSeries(envelope.time, envelope.labels, envelope.data * scale, envelope.rate,
+    return TimeSeries(envelope.time_s, envelope.labels, envelope.data * scale, envelope.rate_hz,
                       ("%MVC",) * len(envelope.labels), source=envelope.source)
 
 
@@ -311,7 +311,7 @@ def process_emg(
         if mvc_units != {series.units[j]}:
             raise EmgError(f"{muscle!r}: task channel in {series.units[j]!r}, MVC trials in {sorted(mvc_units)}")
     shifted = remove_delay(series, delay_s)
-    env = TimeSeries(shifted.time, shifted.labels, _envelopes(shifted, **envelope_options), shifted.rate,
+    env = TimeSeries(shifted.time_s, shifted.labels, _envelopes(shifted, **envelope_options), shifted.rate_hz,
                      shifted.units, source=shifted.source)
     return normalise_to_mvc(env, mvc)
 
@@ -524,7 +524,7 @@ def compare_model_to_emg(
     unknown = [c for c in emg_percent_mvc.labels if c not in names]
     if unknown:
         raise EmgError(f"EMG channels {unknown} name no model muscle; pass muscles= (abbreviation -> model name)")
-    percent, emg = time_normalise(emg_percent_mvc.time, emg_percent_mvc.data, *phase_s, n_points)
+    percent, emg = time_normalise(emg_percent_mvc.time_s, emg_percent_mvc.data, *phase_s, n_points)
     emg_curves = {c: emg[:, j] for j, c in enumerate(emg_percent_mvc.labels)}
     model, diff = {}, {}
     for condition, curves in model_percent_max.items():

@@ -143,13 +143,13 @@ class MarkerData:
 
     Attributes
     ----------
-    time : ndarray, shape (F,)
+    time_s : ndarray, shape (F,)
         Sample times in s.
     labels : tuple of str, length M
         Marker labels, in column order.
     data : ndarray, shape (F, M, 3)
         Positions in m in the lab frame; NaN where a marker was not seen.
-    rate : float
+    rate_hz : float
         Sampling rate in Hz.
     units : str
         Units of ``data``; always ``"m"`` once read.
@@ -159,16 +159,16 @@ class MarkerData:
         The length unit stated in the file, before conversion.
     """
 
-    time: np.ndarray
+    time_s: np.ndarray
     labels: tuple[str, ...]
     data: np.ndarray
-    rate: float
+    rate_hz: float
     units: str = "m"
     source: str = ""
     source_units: str = "m"
 
     def __post_init__(self):
-        n_frames, n_markers = len(self.time), len(self.labels)
+        n_frames, n_markers = len(self.time_s), len(self.labels)
         if self.data.shape != (n_frames, n_markers, 3):
             raise ValueError(
                 f"{self.source or 'MarkerData'}: data has shape {self.data.shape}, "
@@ -196,13 +196,13 @@ class MarkerData:
 
     def replace_data(self, data: np.ndarray) -> MarkerData:
         """Copy with new positions (same shape), e.g. after filtering."""
-        return MarkerData(self.time, self.labels, data, self.rate, self.units, self.source, self.source_units)
+        return MarkerData(self.time_s, self.labels, data, self.rate_hz, self.units, self.source, self.source_units)
 
     def without_prefix(self, prefix: str) -> MarkerData:
         """Copy with ``prefix`` removed from the labels that carry it (e.g. Vicon's ``"Subject01:"``);
         labels without it are kept as they are."""
         labels = tuple(lab[len(prefix):] if lab.startswith(prefix) else lab for lab in self.labels)
-        return MarkerData(self.time, labels, self.data, self.rate, self.units, self.source, self.source_units)
+        return MarkerData(self.time_s, labels, self.data, self.rate_hz, self.units, self.source, self.source_units)
 
 
 @dataclass(frozen=True)
@@ -211,13 +211,13 @@ class TimeSeries:
 
     Attributes
     ----------
-    time : ndarray, shape (F,)
+    time_s : ndarray, shape (F,)
         Sample times in s.
     labels : tuple of str, length C
         Column labels, time excluded.
     data : ndarray, shape (F, C)
         Values, SI where the unit is known (see ``units``).
-    rate : float
+    rate_hz : float
         Mean sampling rate in Hz, (F - 1) / (time[-1] - time[0]); NaN if F < 2 or the
         index does not increase (a CSV indexed by something other than time).
     units : tuple of str, length C
@@ -233,10 +233,10 @@ class TimeSeries:
         The file the data came from.
     """
 
-    time: np.ndarray
+    time_s: np.ndarray
     labels: tuple[str, ...]
     data: np.ndarray
-    rate: float
+    rate_hz: float
     units: tuple[str, ...]
     in_degrees: bool | None = None
     header: dict = field(default_factory=dict)
@@ -244,9 +244,9 @@ class TimeSeries:
     source: str = ""
 
     def __post_init__(self):
-        if self.data.shape != (len(self.time), len(self.labels)) or len(self.units) != len(self.labels):
+        if self.data.shape != (len(self.time_s), len(self.labels)) or len(self.units) != len(self.labels):
             raise ValueError(
-                f"{self.source or 'TimeSeries'}: data {self.data.shape}, {len(self.time)} times, "
+                f"{self.source or 'TimeSeries'}: data {self.data.shape}, {len(self.time_s)} times, "
                 f"{len(self.labels)} labels and {len(self.units)} units do not agree"
             )
 
@@ -279,7 +279,7 @@ class ForcePlatform:
 
     Attributes
     ----------
-    time : ndarray, shape (F,)
+    time_s : ndarray, shape (F,)
         Sample times in s (analog rate).
     force : ndarray, shape (F, 3)
         Force in N; 0 where unloaded.
@@ -290,18 +290,18 @@ class ForcePlatform:
         Tz); 0 where unloaded.
     corners : ndarray, shape (4, 3)
         Platform corners in m.
-    rate : float
+    rate_hz : float
         Sampling rate in Hz.
     loaded : ndarray of bool, shape (F,)
         False where the sample was read as unloaded (zero load).
     """
 
-    time: np.ndarray
+    time_s: np.ndarray
     force: np.ndarray
     cop: np.ndarray
     free_moment: np.ndarray
     corners: np.ndarray
-    rate: float
+    rate_hz: float
     loaded: np.ndarray
 
 
@@ -320,7 +320,7 @@ class C3dData:
         reaction on the subject, -body weight when they give the load on the
         plates (see :class:`ForcePlatform`). Zeros if the file has no platform.
         """
-        total = np.zeros(len(self.analogs.time))
+        total = np.zeros(len(self.analogs.time_s))
         for pf in self.platforms:
             total += pf.force[:, 1]
         return total
@@ -567,14 +567,14 @@ def write_trc(path: str | Path, markers: MarkerData, *, units: str = "mm") -> Pa
     lines = [
         f"PathFileType\t4\t(X/Y/Z)\t{path.name}",
         "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
-        f"{markers.rate:g}\t{markers.rate:g}\t{n_frames}\t{n_markers}\t{units}\t{markers.rate:g}\t1\t{n_frames}",
+        f"{markers.rate_hz:g}\t{markers.rate_hz:g}\t{n_frames}\t{n_markers}\t{units}\t{markers.rate_hz:g}\t1\t{n_frames}",
         "\t".join(["Frame#", "Time"] + [f"{lab}\t\t" for lab in markers.labels]).rstrip("\t"),
         "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(n_markers)),
     ]
     values = markers.data.reshape(n_frames, -1) / LENGTH_SCALE[units]
     for k in range(n_frames):
         fields = ["" if np.isnan(x) else f"{x:.10g}" for x in values[k]]
-        lines.append("\t".join([str(k + 1), f"{markers.time[k]:.10g}"] + fields))
+        lines.append("\t".join([str(k + 1), f"{markers.time_s[k]:.10g}"] + fields))
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
@@ -659,7 +659,7 @@ def read_mot(path: str | Path) -> TimeSeries:
                 raise LabFileError(f"{where}: {key}={header[key]} but {found} {what}")
     _check_time(table[:, 0], [n for n, _ in body[1:]], path, labels[0])
     return TimeSeries(
-        time=table[:, 0], labels=tuple(labels[1:]), data=table[:, 1:], rate=_rate_of(table[:, 0]),
+        time_s=table[:, 0], labels=tuple(labels[1:]), data=table[:, 1:], rate_hz=_rate_of(table[:, 0]),
         units=("",) * (len(labels) - 1), in_degrees=in_degrees, header=header, name=name, source=str(path),
     )
 
@@ -708,7 +708,7 @@ def write_sto(path: str | Path, series: TimeSeries, *, in_degrees: bool | None =
         "endheader",
         "\t".join(("time",) + tuple(series.labels)),
     ]
-    table = np.column_stack([series.time, series.data])
+    table = np.column_stack([series.time_s, series.data])
     lines += ["\t".join(f"{x:.10g}" for x in row) for row in table]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
@@ -756,7 +756,7 @@ def read_csv(
         (``time_column``) is in s unless labelled otherwise.
     time_column : str
         Label (without its unit) of the index column, usually time; its values
-        become ``TimeSeries.time`` (any unit it is labelled with is converted,
+        become ``TimeSeries.time_s`` (any unit it is labelled with is converted,
         e.g. ``knee_flexion [deg]`` to rad).
     delimiter : str
         Field separator.
@@ -836,7 +836,7 @@ def read_csv(
     keep = [j for j in range(len(names)) if j != it]
     time = table[:, it]
     return TimeSeries(
-        time=time, labels=tuple(names[j] for j in keep), data=table[:, keep], rate=_rate_of(time),
+        time_s=time, labels=tuple(names[j] for j in keep), data=table[:, keep], rate_hz=_rate_of(time),
         units=tuple(si_units[j] for j in keep), in_degrees=None, source=str(path),
     )
 
@@ -849,7 +849,7 @@ def write_csv(path: str | Path, series: TimeSeries, *, delimiter: str = ",") -> 
     """
     path = Path(path)
     header = ["time [s]"] + [f"{lab} [{u}]" if u else lab for lab, u in zip(series.labels, series.units)]
-    table = np.column_stack([series.time, series.data])
+    table = np.column_stack([series.time_s, series.data])
     with path.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh, delimiter=delimiter)
         writer.writerow(header)
@@ -903,9 +903,9 @@ def _c3d_platform(
     moment[~loaded] = 0.0
     cop[~loaded] = np.nan
     return ForcePlatform(
-        time=time, force=force, cop=cop, free_moment=moment,
+        time_s=time, force=force, cop=cop, free_moment=moment,
         corners=np.asarray(pf["corners"], dtype=float).T * p_scale @ rot.T,
-        rate=rate, loaded=loaded,
+        rate_hz=rate, loaded=loaded,
     )
 
 

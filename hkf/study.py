@@ -26,6 +26,7 @@ from .model import HkfModel
 from .modeldata import number, read_table
 from .movements import Phases
 from .muscle_forces import MuscleForces, static_optimization
+from .motion import Motion
 from .muscles import muscle_geometry
 from .optimization import ReserveReport
 from .tibial import SHEAR_CONVENTION, TibialContactForce, tibial_contact_force
@@ -52,7 +53,7 @@ class TrialResult:
     Attributes
     ----------
     name, posture : trial name and movement code (None for a lab trial without one).
-    time_s, q : (F,) and (F, 20) the motion.
+    motion : the :class:`~hkf.motion.Motion` analysed (time_s, rate_hz, q, v, a, source).
     phases : descent/static/ascent of the knee flexion, or None.
     conditions : condition name → :class:`ConditionResult`.
     synthetic : True for generated movements (never mistake them for lab data).
@@ -63,8 +64,7 @@ class TrialResult:
 
     name: str
     posture: str | None
-    time_s: np.ndarray
-    q: np.ndarray
+    motion: Motion
     phases: Phases | None
     conditions: dict
     synthetic: bool
@@ -74,14 +74,11 @@ class TrialResult:
 
 def analyse_trial(
     model: HkfModel,
-    name: str,
-    time_s: np.ndarray,
-    q: np.ndarray,
-    v: np.ndarray,
-    a: np.ndarray,
-    wrenches: list,
-    contact_pairs: list,
+    motion: Motion,
     *,
+    name: str,
+    wrenches: list,
+    contact_pairs: list = (),
     posture: str | None = None,
     phases: Phases | None = None,
     synthetic: bool = False,
@@ -94,6 +91,10 @@ def analyse_trial(
 
     Parameters
     ----------
+    model : the subject's model.
+    motion : its motion (:class:`~hkf.motion.Motion`: ``trial.kinematics`` of
+        :func:`hkf.trial.load_trial`, or a :class:`~hkf.movements.SyntheticMovement`).
+    name : the trial's name (outputs are named after it).
     wrenches : external loads on the subject (ground, knee–floor), lab frame.
     contact_pairs : intersegmental pairs (thigh–calf, heel–gluteal); empty gives
         only the "no_contact" condition.
@@ -106,6 +107,7 @@ def analyse_trial(
         if progress:
             progress(message)
 
+    q, v, a = motion.q, motion.v, motion.a
     step(f"moment arms and knee lines of {model.muscles.n_elements} elements, {len(q)} frames")
     geometry = muscle_geometry(model, q)  # shared: contact changes the loads, not the geometry
     runs = {"no_contact": list(wrenches)}
@@ -122,7 +124,7 @@ def analyse_trial(
         if not forces.solution.feasible.all():
             log.warning("%s (%s): frames need reserve actuators (muscles too weak at σ = %g N/cm²)\n%s",
                         name, condition, specific_tension_n_per_cm2, forces.reserves.table())
-    return TrialResult(name, posture, np.asarray(time_s), q, phases, conditions, synthetic, model, dict(methods or {}))
+    return TrialResult(name, posture, motion, phases, conditions, synthetic, model, dict(methods or {}))
 
 
 @dataclass
@@ -168,13 +170,13 @@ def _peak(x: np.ndarray) -> float:
 
 def summarise(result: TrialResult) -> list[ConditionSummary]:
     """One :class:`ConditionSummary` per condition."""
-    mask = result.phases.mask("static") if result.phases is not None else np.ones(len(result.q), bool)
+    mask = result.phases.mask("static") if result.phases is not None else np.ones(result.motion.n_frames, bool)
     out = []
     for condition, c in result.conditions.items():
         reserves = c.muscles.reserves
         worst = int(np.argmax(reserves.impulse_share))
         ext = c.loads.percent()  # %BW and %BW·HT, internal
-        knee = -ext.knee.generalized  # external = −internal
+        knee = -ext.knee.generalized_pct  # external = −internal
         coords = ext.knee.coordinates
         out.append(ConditionSummary(
             trial=result.name,
@@ -189,7 +191,7 @@ def summarise(result: TrialResult) -> list[ConditionSummary]:
             averaged_over="static phase" if result.phases is not None else "whole trial",
             peak_comp_bw=float(c.tibial.compression_bw.max()),
             infeasible_frames=reserves.frames_with_reserve,
-            frames=len(result.q),
+            frames=result.motion.n_frames,
             reserve_frame_share=reserves.frame_share_any,
             reserve_impulse_share=float(reserves.impulse_share[worst]),
             reserve_impulse_coordinate=reserves.coordinates[worst],
@@ -229,14 +231,11 @@ class BalancedSetComparison:
 
 def compare_balanced_sets(
     model: HkfModel,
-    name: str,
-    time_s: np.ndarray,
-    q: np.ndarray,
-    v: np.ndarray,
-    a: np.ndarray,
-    wrenches: list,
-    contact_pairs: list,
+    motion: Motion,
     *,
+    name: str,
+    wrenches: list,
+    contact_pairs: list = (),
     sets=("thesis9", "sagittal_knee"),
     phases: Phases | None = None,
     **options,
@@ -245,17 +244,17 @@ def compare_balanced_sets(
 
     The arguments are those of :func:`analyse_trial` (a lab trial:
     ``trial.kinematics`` and ``trial.plates`` of :func:`hkf.trial.load_trial`;
-    a synthetic one: the fields of :class:`~hkf.movements.SyntheticMovement`).
+    a synthetic one: a :class:`~hkf.movements.SyntheticMovement` and its wrenches).
     ``sets`` holds names of :data:`~hkf.muscle_forces.BALANCED_SETS` or
     explicit tuples of rotations; ``options`` go to :func:`analyse_trial`.
     Rows come set by set, conditions in :data:`CONDITIONS` order.
     """
-    mask = phases.mask("static") if phases is not None else np.ones(len(q), bool)
+    mask = phases.mask("static") if phases is not None else np.ones(motion.n_frames, bool)
     rows = []
     for balanced in sets:
         label = balanced if isinstance(balanced, str) else "custom"
-        result = analyse_trial(model, name, time_s, q, v, a, wrenches, contact_pairs, phases=phases,
-                               balanced=balanced, **options)
+        result = analyse_trial(model, motion, name=name, wrenches=wrenches, contact_pairs=contact_pairs,
+                               phases=phases, balanced=balanced, **options)
         for condition, c in result.conditions.items():
             rows.append(BalancedSetComparison(
                 balanced_set=label,
@@ -307,7 +306,7 @@ def _series(result: TrialResult, c: ConditionResult) -> TimeSeries:
     model = result.model
     pct = c.loads.percent()
     cols, labels, units = [], [], []
-    for name, value in model.coordinates_from_q(result.q, degrees=True).items():
+    for name, value in model.coordinates_from_q(result.motion.q, degrees=True).items():
         cols.append(value)
         labels.append(name)
         units.append("m" if name in TRANSLATIONAL_COORDINATES else "deg")
@@ -315,7 +314,7 @@ def _series(result: TrialResult, c: ConditionResult) -> TimeSeries:
         j = getattr(c.loads, group)
         jp = getattr(pct, group)
         for k, coord in enumerate(j.coordinates):
-            cols += [j.generalized[:, k], jp.generalized[:, k]]
+            cols += [j.generalized[:, k], jp.generalized_pct[:, k]]
             rot = coord not in TRANSLATIONAL_COORDINATES
             labels += [f"{coord}_moment" if rot else f"{coord}_force", f"{coord}_{'moment_bwht' if rot else 'force_bw'}"]
             units += ["N·m" if rot else "N", "%BW·HT" if rot else "%BW"]
@@ -339,12 +338,13 @@ def _series(result: TrialResult, c: ConditionResult) -> TimeSeries:
     cols.append(c.muscles.solution.feasible.astype(float))
     labels.append("feasible")
     units.append("1")
-    rate = 1.0 / float(np.median(np.diff(result.time_s))) if len(result.time_s) > 1 else 0.0
+    time_s = result.motion.time_s
+    rate = 1.0 / float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
     header = {f"hkf_{key}": value for key, value in result.methods.items()}
     header["hkf_specific_tension_n_per_cm2"] = f"{c.muscles.specific_tension_n_per_cm2:g}"
     header["hkf_balanced"] = ",".join(c.muscles.balanced)
     header["hkf_tibial_force_convention"] = SHEAR_CONVENTION
-    return TimeSeries(time=result.time_s, labels=tuple(labels), data=np.column_stack(cols), rate=rate,
+    return TimeSeries(time_s=time_s, labels=tuple(labels), data=np.column_stack(cols), rate_hz=rate,
                       units=tuple(units), in_degrees=True, header=header, name=f"{result.name}_{c.condition}",
                       source="hkf (SYNTHETIC input)" if result.synthetic else "hkf")
 
@@ -369,11 +369,11 @@ def plot_trial(result: TrialResult, path: str | Path) -> Path:
 
     fig = Figure(figsize=(11, 7.5), layout="constrained")
     ax = fig.subplots(2, 3).ravel()
-    t = result.time_s
+    t = result.motion.time_s
     style = {"no_contact": dict(color="k", ls="--", label="no contact"), "contact": dict(color="C1", label="contact")}
     for c in result.conditions.values():
         kw = style[c.condition]
-        knee = -c.loads.percent().knee.generalized[:, 0]
+        knee = -c.loads.percent().knee.generalized_pct[:, 0]
         ax[0].plot(t, knee, **kw)
         for k, (attr, title) in enumerate((("compression_bw", "tibial compression"), ("ap_shear_bw", "AP shear (+ anterior)"),
                                            ("ml_shear_bw", "ML shear (+ lateral)"))):
@@ -389,7 +389,7 @@ def plot_trial(result: TrialResult, path: str | Path) -> Path:
     ax[4].set(title="muscle force (% of max)", xlabel="time (s)", ylabel="%")
     ax[4].legend(fontsize=6)
     ax[0].legend()
-    knee_deg = np.degrees(result.q[:, result.model.q_index["knee_flexion"]])
+    knee_deg = np.degrees(result.motion.q[:, result.model.q_index["knee_flexion"]])
     ax[5].plot(t, knee_deg, "k")
     ax[5].set(title="knee flexion", xlabel="time (s)", ylabel="deg")
     fig.suptitle(result.name + (" — SYNTHETIC input" if result.synthetic else ""))

@@ -85,7 +85,7 @@ def tibial_contact_force(
     """
     q = as_configurations(q)
     F = len(q)
-    if knee_loads.external or knee_loads.normalized:
+    if not isinstance(knee_loads, InverseDynamicsResult) or knee_loads.external:
         raise ValueError("tibial_contact_force needs the internal, SI inverse-dynamics result")
     if knee_loads.knee.force.shape != (F, 3):
         raise ValueError(f"inverse-dynamics result has {len(knee_loads.knee.force)} frames, q has {F}")

@@ -337,7 +337,7 @@ def _plate(table: dict, base: Path, where: str, time: np.ndarray, up_axis: str, 
             raise TrialError(f"{where} platform: {file} has {len(c3d.platforms)} platforms, no index {index}")
         fp = c3d.platforms[index]
         columns = [f"platform {index} {q}_{c}" for q in ("force", "cop", "moment") for c in "xyz"]
-        signals = (fp.time, fp.force, fp.cop, fp.free_moment)
+        signals = (fp.time_s, fp.force, fp.cop, fp.free_moment)
         reaction = table.get("reaction", False)
     else:
         if "platform" in table:
@@ -350,7 +350,7 @@ def _plate(table: dict, base: Path, where: str, time: np.ndarray, up_axis: str, 
                 near = difflib.get_close_matches(n, series.labels, n=1)
                 hint = f"; did you mean '{near[0]}'?" if near else ""
                 raise TrialError(f"{where}: {file.name} has no column '{n}'{hint}")
-        signals = (series.time, *(np.column_stack([series.column(n) for n in group]) for group in names))
+        signals = (series.time_s, *(np.column_stack([series.column(n) for n in group]) for group in names))
         reaction = table.get("reaction", True)
     return _plate_signals(file, *signals, columns=columns, reaction=reaction, time=time, cutoff=cutoff, where=where,
                           body=table.get("body", "foot"), threshold_n=float(table.get("threshold_n", 20.0)),
@@ -595,7 +595,7 @@ def _crop(dynamic: MarkerData, cal: Calibration, mode: str, where: str) -> tuple
     and points to ``crop = "longest_complete"``; that mode keeps the longest run of usable frames
     whose first and last frames have every required marker.
     """
-    n, t = len(dynamic.time), dynamic.time
+    n, t = len(dynamic.time_s), dynamic.time_s
     present = np.ones(n, bool)
     usable = np.ones(n, bool)
     problems = []
@@ -628,7 +628,7 @@ def _crop(dynamic: MarkerData, cal: Calibration, mode: str, where: str) -> tuple
             f"marker (gaps of at most {MAX_GAP_FRAMES} frames filled)")
     if (lo, hi) != (0, n):
         log.warning("%s: [options] crop = longest_complete: %s: %s", where, dynamic.source, span)
-    cropped = MarkerData(t[lo:hi], dynamic.labels, dynamic.data[lo:hi], dynamic.rate, dynamic.units, dynamic.source,
+    cropped = MarkerData(t[lo:hi], dynamic.labels, dynamic.data[lo:hi], dynamic.rate_hz, dynamic.units, dynamic.source,
                          dynamic.source_units)
     return cropped, span
 
@@ -647,12 +647,12 @@ def load_trial(path: str | Path) -> TrialInputs:
                       markers)
     dynamic = _markers(_path(base, _require(markers, "dynamic", f"{where} [markers]"), f"{where} [markers] dynamic"),
                        markers)
-    if len(dynamic.time) < MIN_FRAMES:
-        raise TrialError(f"{where} [markers] dynamic: {dynamic.source} has {len(dynamic.time)} frame(s); a trial "
+    if len(dynamic.time_s) < MIN_FRAMES:
+        raise TrialError(f"{where} [markers] dynamic: {dynamic.source} has {len(dynamic.time_s)} frame(s); a trial "
                          f"needs at least {MIN_FRAMES} (the zero-lag filter and the velocity and acceleration "
                          "derivatives)")
-    if abs(static.rate - dynamic.rate) > 1e-6 * dynamic.rate:
-        log.info("static %.6g Hz and dynamic %.6g Hz differ (only the static mean is used)", static.rate, dynamic.rate)
+    if abs(static.rate_hz - dynamic.rate_hz) > 1e-6 * dynamic.rate_hz:
+        log.info("static %.6g Hz and dynamic %.6g Hz differ (only the static mean is used)", static.rate_hz, dynamic.rate_hz)
     markerset = _markerset(markers, base, where)
     options = doc.get("options", {})
     cutoff = float(options.get("cutoff_hz", 6.0))
@@ -660,9 +660,9 @@ def load_trial(path: str | Path) -> TrialInputs:
                         for joint in ("hip", "knee", "ankle"))
     cal = calibrate_static(static, markerset, hip=hip, knee=knee, ankle=ankle)
     dynamic, span = _crop(dynamic, cal, options.get("crop", "none"), where)
-    if len(dynamic.time) < MIN_FRAMES:
+    if len(dynamic.time_s) < MIN_FRAMES:
         raise TrialError(f"{where} [options] crop: the longest complete span of {dynamic.source} has "
-                         f"{len(dynamic.time)} frame(s); a trial needs at least {MIN_FRAMES}")
+                         f"{len(dynamic.time_s)} frame(s); a trial needs at least {MIN_FRAMES}")
     model = build_model(_subject(doc, base, where, cal))
     poses = segment_poses(dynamic, cal, cutoff=cutoff, max_gap=MAX_GAP_FRAMES)
     alignment = markers.get("knee_alignment", "static")  # values checked by read_trial_file
@@ -677,7 +677,7 @@ def load_trial(path: str | Path) -> TrialInputs:
     plates = [
         plate
         for i, t in enumerate(doc.get("force_plates", []))
-        for plate in _plates(t, base, f"{where} [[force_plates]] #{i + 1}", kin.time, up, cutoff)
+        for plate in _plates(t, base, f"{where} [[force_plates]] #{i + 1}", kin.time_s, up, cutoff)
     ]
     return TrialInputs(doc.get("name", path.stem), model, kin, plates, doc.get("contact", {"source": "none"}),
                        options, str(path))
@@ -709,7 +709,7 @@ def trial_contact_pairs(trial: TrialInputs, ascent: np.ndarray | None = None) ->
         except ValueError as exc:
             raise TrialError(f"{at}: {exc}") from None
         try:
-            resampled = resample_contact(measured, trial.model, q, time_s=trial.kinematics.time, ascent=ascent)
+            resampled = resample_contact(measured, trial.model, q, time_s=trial.kinematics.time_s, ascent=ascent)
         except ValueError as exc:
             raise TrialError(f"{where} measured #{i + 1} ({measured.source}): {exc}") from None
         pairs.append(resampled.pair(trial.model, q))

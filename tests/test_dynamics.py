@@ -298,12 +298,13 @@ def test_external_is_minus_internal_and_normalised_views(model):
     assert np.array_equal(external.knee.moment, -internal.knee.moment)
     pct = internal.percent()
     bw, ht = model.body_weight_n, model.subject.height_m
-    assert pct.normalized and pct.percent() is pct
-    assert close(pct.knee.force, 100 * internal.knee.force / bw)
-    assert close(pct.knee.moment, 100 * internal.knee.moment / (bw * ht))
+    assert not pct.external and pct.knee.frame == internal.knee.frame == "tibia"
+    assert close(pct.knee.force_pct_bw, 100 * internal.knee.force / bw)
+    assert close(pct.knee.moment_pct_bwht, 100 * internal.knee.moment / (bw * ht))
     assert close(pct.coordinate("knee_flexion"), 100 * internal.coordinate("knee_flexion") / (bw * ht))
     assert close(pct.coordinate("knee_anterior"), 100 * internal.coordinate("knee_anterior") / bw)
-    assert close(pct.pelvis.generalized[:, :3], 100 * internal.pelvis.force / bw)
+    assert close(pct.pelvis.generalized_pct[:, :3], 100 * internal.pelvis.force / bw)
+    assert external.percent().external
 
 
 def test_force_plate_threshold_zeroes_low_forces(model):
@@ -406,3 +407,19 @@ def test_clear_errors(model):
         bad = q.copy()
         bad[:, 3:7] *= 2
         inverse_dynamics(model, bad, z, z)
+
+
+def test_to_table_holds_every_joint_load_in_si(model):
+    rng = np.random.default_rng(8)
+    q, v, a = random_motion(model, rng, 3)
+    wrenches, _ = random_wrenches(model, q, rng)
+    loads = inverse_dynamics(model, q, v, a, wrenches)
+    time_s = np.array([0.0, 0.01, 0.02])
+    table = loads.to_table(time_s, 100.0, name="trial_id", header={"hkf_source": "test"})
+    assert table.name == "trial_id" and table.header == {"hkf_source": "test"} and table.rate_hz == 100.0
+    np.testing.assert_array_equal(table.time_s, time_s)
+    assert len(table.labels) == 19 + 4 * 6  # every generalized force, then force and moment of each group
+    np.testing.assert_array_equal(table.column("knee_flexion_generalized"), loads.coordinate("knee_flexion"))
+    np.testing.assert_array_equal(table.column("pelvis_rz_generalized"), loads.tau[:, 5])
+    np.testing.assert_array_equal(table.column("knee_force_y_tibia"), loads.knee.force[:, 1])
+    np.testing.assert_array_equal(table.column("ankle_moment_z_foot"), loads.ankle.moment[:, 2])

@@ -51,7 +51,7 @@ def test_remove_delay_shifts_time_only():
     t, _, x = am_noise(1.0)
     s = series(t, x, ["VL"])
     out = E.remove_delay(s, E.THESIS_DELAY_S)
-    np.testing.assert_allclose(out.time, t - 0.014)
+    np.testing.assert_allclose(out.time_s, t - 0.014)
     np.testing.assert_array_equal(out.data, s.data)
 
 
@@ -83,7 +83,7 @@ def test_read_emg_from_csv_and_c3d(tmp_path):
     c3d_path = tmp_path / "t.c3d"
     c.write(str(c3d_path))
     d = E.read_emg(c3d_path, {"EMG2": "VM"}, rate_hz=1000.0)
-    assert d.labels == ("VM",) and d.rate == 1000.0
+    assert d.labels == ("VM",) and d.rate_hz == 1000.0
     np.testing.assert_allclose(d.data[:, 0], np.linspace(-1, 1, 100), atol=1e-6)
     with pytest.raises(LabFileError, match="rate_hz=2000.0 Hz"):
         E.read_emg(c3d_path, rate_hz=2000.0)
@@ -113,7 +113,7 @@ def test_mvc_normalisation_and_process_emg():
     task = series(t, np.column_stack([1.0 * noise[:, 0], 0.5 * noise[:, 1]]), ["VL", "BF"])
     out = E.process_emg(task, mvc_trials, delay_s=E.THESIS_DELAY_S)
     assert out.units == ("%MVC", "%MVC")
-    np.testing.assert_allclose(out.time, t - 0.014)
+    np.testing.assert_allclose(out.time_s, t - 0.014)
     np.testing.assert_allclose(out.data, 100 * E.linear_envelope(task.data, RATE) / [ref["VL"], ref["BF"]])
     # half the MVC amplitude -> ≈ 50 %MVC on average (peak envelope slightly above the mean)
     assert 40 < out.data[:, 0].mean() < 55

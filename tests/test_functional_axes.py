@@ -313,7 +313,7 @@ def test_gc4_knee_and_ankle_axes_from_the_gait_trial():
     """Subject JW has no epicondyle or malleolus markers: the gait trial's own motion gives the
     axes, and the frames give a plausible gait (knee flexion range 55–75°, extension within 10°)."""
     static = io.read_c3d(GC4 / "jw_1legstand1.c3d", up_axis="z").markers
-    static = io.MarkerData(static.time[:120], static.labels, static.data[:120], static.rate, "m", static.source,
+    static = io.MarkerData(static.time_s[:120], static.labels, static.data[:120], static.rate_hz, "m", static.source,
                            static.source_units)
     walk = io.read_c3d(GC4 / "jw_ngait_og3.c3d", up_axis="z").markers
     ms = K.load_markerset("gc4_uf")

@@ -37,7 +37,7 @@ pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
 def table(name):
     """labels (time first), (rows, columns) of an OpenSim .mot/.sto file, via hkf.io."""
     series = read_mot(DATA / name)
-    return ["time", *series.labels], np.column_stack([series.time, series.data])
+    return ["time", *series.labels], np.column_stack([series.time_s, series.data])
 
 
 def rot(axis, angle):
@@ -190,12 +190,12 @@ def test_marker_driven_stance_moments_match_opensim(tmp_path, hip, min_r2):
     kin = trial.kinematics
     result = inverse_dynamics(trial.model, kin.q, kin.v, kin.a, trial.plates)
     id_labels, peer = table("opensim_inverse_dynamics.sto")
-    stance = trial.plates[0].loaded & (kin.time >= peer[0, 0]) & (kin.time <= peer[-1, 0])
+    stance = trial.plates[0].loaded & (kin.time_s >= peer[0, 0]) & (kin.time_s <= peer[-1, 0])
     assert 40 <= stance.sum() <= 50
     for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1), ("knee_flexion", "knee_angle_r_moment", -1)):
         if ours not in min_r2:
             continue
         x = sign * result.coordinate(ours)[stance] / 72.6
-        y = np.interp(kin.time[stance], peer[:, 0], peer[:, id_labels.index(theirs)]) / 72.6
+        y = np.interp(kin.time_s[stance], peer[:, 0], peer[:, id_labels.index(theirs)]) / 72.6
         r2 = 1 - np.sum((x - y) ** 2) / np.sum((y - y.mean()) ** 2)
         assert r2 >= min_r2[ours], f"{ours}: R² {r2:.3f}"

@@ -52,10 +52,10 @@ def peer_hjc(static, ms):
 def compare(poses, ik):
     """Knee-flexion RMS difference, hip-flexion R² and mean offset (ours - IK), degrees, 0.4–1.6 s."""
     angles = np.degrees(K.joint_angles(poses))
-    t = poses.time[0] + np.arange(len(poses.time)) / poses.rate  # the TRC's Time column is rounded to 1 ms
+    t = poses.time_s[0] + np.arange(len(poses.time_s)) / poses.rate_hz  # the TRC's Time column is rounded to 1 ms
     sel = (t > 0.4 - 1e-6) & (t < 1.6 + 1e-6)
-    knee_ik = -np.interp(t[sel], ik.time, ik.column("knee_angle_r"))  # Gait2354: negative in flexion
-    hip_ik = np.interp(t[sel], ik.time, ik.column("hip_flexion_r"))
+    knee_ik = -np.interp(t[sel], ik.time_s, ik.column("knee_angle_r"))  # Gait2354: negative in flexion
+    hip_ik = np.interp(t[sel], ik.time_s, ik.column("hip_flexion_r"))
     knee_diff = angles[sel, 3] - knee_ik
     hip = angles[sel, 0]
     return {

@@ -32,11 +32,11 @@ def write(tmp_path, name, text):
 
 def test_trc_units_missing_samples_and_axes(tmp_path):
     m = io.read_trc(write(tmp_path, "a.trc", TRC.format(units="mm")))
-    assert m.labels == ("A", "B") and m.rate == 100.0 and m.source_units == "mm" and m.units == "m"
+    assert m.labels == ("A", "B") and m.rate_hz == 100.0 and m.source_units == "mm" and m.units == "m"
     np.testing.assert_allclose(m.marker("A")[0], [1.0, 2.0, 3.0])
     assert np.isnan(m.marker("B")[1]).all()  # empty fields
     assert np.isnan(m.marker("B")[2, 2])  # short row: trailing value missing
-    np.testing.assert_allclose(m.time, [0.0, 0.01, 0.02])
+    np.testing.assert_allclose(m.time_s, [0.0, 0.01, 0.02])
     # Z-up source: (x, y, z) -> (x, z, -y)
     z = io.read_trc(write(tmp_path, "z.trc", TRC.format(units="m")), up_axis="z")
     np.testing.assert_allclose(z.marker("A")[0], [1000.0, 3000.0, -2000.0])
@@ -50,8 +50,8 @@ def test_trc_write_read_round_trip_keeps_gaps(tmp_path):
     m = io.MarkerData(np.arange(6) / 120.0, ("R.ASIS", "L ASIS", "V_Sacral"), data, 120.0, "m", "synthetic", "m")
     for units in ("mm", "m"):
         back = io.read_trc(io.write_trc(tmp_path / f"r_{units}.trc", m, units=units))
-        assert back.labels == m.labels and back.rate == 120.0 and back.source_units == units
-        np.testing.assert_allclose(back.time, m.time, atol=1e-12)
+        assert back.labels == m.labels and back.rate_hz == 120.0 and back.source_units == units
+        np.testing.assert_allclose(back.time_s, m.time_s, atol=1e-12)
         np.testing.assert_allclose(back.data, data, atol=1e-12, equal_nan=True)
     with pytest.raises(ValueError, match="units"):
         io.write_trc(tmp_path / "x.trc", m, units="in")
@@ -73,8 +73,8 @@ def test_trc_errors_name_file_and_column(tmp_path):
 
 def test_sto_round_trip_and_flag(tmp_path):
     series = io.TimeSeries(
-        time=np.linspace(0, 0.2, 5), labels=("knee_flexion", "ankle_tx"),
-        data=np.column_stack([np.linspace(0, 90, 5), np.linspace(0, 0.01, 5)]), rate=20.0,
+        time_s=np.linspace(0, 0.2, 5), labels=("knee_flexion", "ankle_tx"),
+        data=np.column_stack([np.linspace(0, 90, 5), np.linspace(0, 0.01, 5)]), rate_hz=20.0,
         units=("deg", "m"), in_degrees=True,
     )
     path = io.write_sto(tmp_path / "c.sto", series)
@@ -82,9 +82,9 @@ def test_sto_round_trip_and_flag(tmp_path):
     assert back.labels == series.labels and back.in_degrees is True and back.name == "c"
     assert back.header["nRows"] == "5" and back.header["nColumns"] == "3"
     np.testing.assert_allclose(back.data, series.data)
-    np.testing.assert_allclose(back.rate, 20.0)
+    np.testing.assert_allclose(back.rate_hz, 20.0)
     with pytest.raises(ValueError, match="state in_degrees"):
-        io.write_mot(tmp_path / "d.mot", io.TimeSeries(series.time, series.labels, series.data, 20.0, ("", "")))
+        io.write_mot(tmp_path / "d.mot", io.TimeSeries(series.time_s, series.labels, series.data, 20.0, ("", "")))
     # provenance travels as key=value header lines
     noted = dataclasses.replace(series, header={"hkf_hip_centre": "Harrington et al. 2007 (PW 262 mm)", "nRows": "9"})
     back = io.read_sto(io.write_sto(tmp_path / "e.sto", noted))
@@ -167,10 +167,10 @@ def test_c3d_markers_analogs_platform_z_up(tmp_path):
 
     d = io.read_c3d(path, up_axis="z")
     rot = io.lab_rotation("z")
-    assert d.markers.labels == ("A", "B") and d.markers.rate == 100.0 and d.markers.source_units == "mm"
+    assert d.markers.labels == ("A", "B") and d.markers.rate_hz == 100.0 and d.markers.source_units == "mm"
     np.testing.assert_allclose(d.markers.marker("A")[0], rot @ [0.1, 0.2, 0.3])
     assert np.isnan(d.markers.marker("B")[4]).all()
-    assert d.analogs.units == ("N", "N", "N", "N·m", "N·m", "N·m", "V") and d.analogs.rate == 1000.0
+    assert d.analogs.units == ("N", "N", "N", "N·m", "N·m", "N·m", "V") and d.analogs.rate_hz == 1000.0
     np.testing.assert_allclose(d.analogs.column("Mx"), 1.0)
     (pf,) = d.platforms
     fz, mx, my, mz = -500.0, 1.0, -2.0, 0.3  # N, N·m, plate frame = source frame here
@@ -180,7 +180,7 @@ def test_c3d_markers_analogs_platform_z_up(tmp_path):
     np.testing.assert_allclose(pf.cop[0], rot @ cop, atol=1e-12)
     np.testing.assert_allclose(pf.free_moment[0], rot @ [0.0, 0.0, tz], atol=1e-12)
     np.testing.assert_allclose(pf.corners[0], rot @ [0.2, 0.3, 0.0])
-    assert pf.force.shape == (100, 3) and pf.rate == 1000.0
+    assert pf.force.shape == (100, 3) and pf.rate_hz == 1000.0
 
 
 def test_c3d_without_point_units_is_refused(tmp_path):
@@ -203,7 +203,7 @@ def test_real_opensim_files():
     assert ik.in_degrees is True and ik.data.shape == (73, 23)
     assert ik.column("knee_angle_r").min() < -50  # Gait2354: negative in flexion
     grf = io.read_mot(DATA / "subject01_walk1_grf.mot")
-    assert grf.labels[0] == "ground_force_vx" and abs(grf.rate - 600) < 1
+    assert grf.labels[0] == "ground_force_vx" and abs(grf.rate_hz - 600) < 1
 
 
 # ----------------------------------------------------------------- issue #12
@@ -224,8 +224,8 @@ REPEATED_TABS = (
 def test_trc_header_with_runs_of_tabs_reads_as_the_plain_one(tmp_path):
     plain = io.read_trc(write(tmp_path, "plain.trc", TRC.format(units="mm")))
     tabs = io.read_trc(write(tmp_path, "tabs.trc", REPEATED_TABS))
-    assert tabs.labels == plain.labels == ("A", "B") and tabs.rate == 100.0 and tabs.source_units == "mm"
-    np.testing.assert_array_equal(tabs.time, plain.time)
+    assert tabs.labels == plain.labels == ("A", "B") and tabs.rate_hz == 100.0 and tabs.source_units == "mm"
+    np.testing.assert_array_equal(tabs.time_s, plain.time_s)
     np.testing.assert_array_equal(tabs.data, plain.data)
     # a value field left empty: the fields pair by position (CameraRate has no value)
     gap = TRC.format(units="mm").replace("100.00\t100.00\t3\t2", "100.00\t\t3\t2")

@@ -151,8 +151,8 @@ def test_fuzz_read_trc(tmp_path, content, up, zeros):
     path.write_bytes(content)
     m = documented(lambda: io.read_trc(path, up_axis=up, zero_is_missing=zeros))
     if m is not None:
-        assert m.data.shape == (len(m.time), len(m.labels), 3) and len(m.time) >= 1
-        assert (np.diff(m.time) > 0).all() and m.rate > 0 and math.isfinite(m.rate)
+        assert m.data.shape == (len(m.time_s), len(m.labels), 3) and len(m.time_s) >= 1
+        assert (np.diff(m.time_s) > 0).all() and m.rate_hz > 0 and math.isfinite(m.rate_hz)
         assert set(m.missing_labels()) <= set(m.labels)
         assert not np.isinf(m.data).any()
         if zeros:
@@ -196,8 +196,8 @@ def test_fuzz_read_mot_and_sto(tmp_path, content, suffix):
     path.write_bytes(content)
     t = documented(lambda: (io.read_mot if suffix == ".mot" else io.read_sto)(path))
     if t is not None:
-        assert t.data.shape == (len(t.time), len(t.labels)) and len(t.time) >= 1
-        assert (np.diff(t.time) > 0).all() and t.in_degrees in (True, False, None)
+        assert t.data.shape == (len(t.time_s), len(t.labels)) and len(t.time_s) >= 1
+        assert (np.diff(t.time_s) > 0).all() and t.in_degrees in (True, False, None)
         assert len(set(t.labels)) == len(t.labels) and "" not in t.labels
         assert not np.isinf(t.data).any()
 
@@ -241,7 +241,7 @@ def test_fuzz_read_csv(tmp_path, content, arguments):
     path.write_bytes(content)
     t = documented(lambda: io.read_csv(path, units, require_units=require))
     if t is not None:
-        assert t.data.shape == (len(t.time), len(t.labels)) and len(t.units) == len(t.labels)
+        assert t.data.shape == (len(t.time_s), len(t.labels)) and len(t.units) == len(t.labels)
         assert "time" not in t.labels and len(set(t.labels)) == len(t.labels)
         assert not np.isinf(t.data).any()
 

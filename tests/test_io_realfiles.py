@@ -33,8 +33,8 @@ def test_gc6_trc_zeros_are_missing(name):
     path = GC6 / name
     labels, time, raw = independent_trc(path)
     m = io.read_trc(path)
-    assert m.labels == tuple(labels) and m.rate == 120.0 and m.source_units == "mm"
-    np.testing.assert_array_equal(m.time, time)
+    assert m.labels == tuple(labels) and m.rate_hz == 120.0 and m.source_units == "mm"
+    np.testing.assert_array_equal(m.time_s, time)
     zero = (raw == 0).all(axis=2)
     assert zero.any()
     np.testing.assert_allclose(m.data, np.where(zero[..., None], np.nan, raw * 1e-3), rtol=0, atol=1e-12)
@@ -59,8 +59,8 @@ def test_gait2354_trc_reads_the_file_numbers(name):
     path = GAIT / name
     labels, time, raw = independent_trc(path)
     m = io.read_trc(path)
-    assert m.labels == tuple(labels) and m.rate == 60.0 and m.missing_labels() == ()
-    np.testing.assert_array_equal(m.time, time)
+    assert m.labels == tuple(labels) and m.rate_hz == 60.0 and m.missing_labels() == ()
+    np.testing.assert_array_equal(m.time_s, time)
     np.testing.assert_allclose(m.data, raw * 1e-3, rtol=0, atol=1e-12)
 
 
@@ -79,8 +79,8 @@ def test_gc6_grf_sto(name):
     assert ("time",) + t.labels == tuple(labels) and len(labels) == int(t.header["nColumns"]) == 28
     assert t.labels[:3] == ("ground_force_1_vx", "ground_force_1_vy", "ground_force_1_vz") and t.in_degrees is None
     assert t.header["nRows"] == str(len(table)) and t.header["OpenSimVersion"].startswith("4.3")
-    np.testing.assert_array_equal(np.column_stack([t.time, t.data]), table)
-    assert abs(t.rate - 1200) < 0.01
+    np.testing.assert_array_equal(np.column_stack([t.time_s, t.data]), table)
+    assert abs(t.rate_hz - 1200) < 0.01
 
 
 @pytest.mark.parametrize("name", ["subject01_walk1_grf.mot", "subject01_walk1_ik.mot", "opensim_inverse_dynamics.sto"])
@@ -89,7 +89,7 @@ def test_gait2354_tables(name):
     labels, table = independent_table(GAIT / name)
     t = io.read_mot(GAIT / name)
     assert ("time",) + t.labels == tuple(labels)
-    np.testing.assert_array_equal(np.column_stack([t.time, t.data]), table)
+    np.testing.assert_array_equal(np.column_stack([t.time_s, t.data]), table)
     assert t.in_degrees is {"opensim_inverse_dynamics.sto": False}.get(name, True)
 
 
@@ -100,7 +100,7 @@ def test_gc4_knee_force_csv_in_lbf():
     t = io.read_csv(path, units={c: "lbf" for c in ("PM", "AM", "AL", "PL")} | {"GON": "deg", "GRFz": "V"},
                     time_column="Time(sec)")
     assert t.labels == ("PM", "AM", "AL", "PL", "GON", "GRFz") and t.units == ("N",) * 4 + ("rad", "V")
-    np.testing.assert_array_equal(t.time, table[:, 0])
+    np.testing.assert_array_equal(t.time_s, table[:, 0])
     np.testing.assert_allclose(t.data[:, :4], table[:, 1:5] * 4.4482216152605)
     total_bw = t.data[:, :4].sum(axis=1) / (66.7 * 9.81)
     assert 2.3 < total_bw.max() < 2.6  # README: peak about 2.45 BW
@@ -114,7 +114,7 @@ def test_gc4_standing_platforms_carry_body_weight_upward():
     about +66.7 kg × 9.81 m/s² in the Y-up lab frame (measured 643.6 N, 1.6 % low).
     """
     d = io.read_c3d(GC4 / "jw_1legstand1.c3d", up_axis="z")
-    assert len(d.platforms) == 3 and d.analogs.rate == 1200.0 and d.markers.rate == 120.0
+    assert len(d.platforms) == 3 and d.analogs.rate_hz == 1200.0 and d.markers.rate_hz == 120.0
     standing = d.vertical_force()[:1200]
     assert standing.mean() == pytest.approx(66.7 * 9.81, rel=0.03)
     assert standing.min() > 0.9 * 66.7 * 9.81
@@ -124,10 +124,10 @@ def test_gc4_standing_platforms_carry_body_weight_upward():
 @needs[GC4]
 def test_gc4_gait_unloaded_plates_and_origin_marker():
     d = io.read_c3d(GC4 / "jw_ngait_og3.c3d", up_axis="z")
-    assert d.markers.data.shape == (291, 56, 3) and d.markers.time[0] == pytest.approx(217 / 120)
+    assert d.markers.data.shape == (291, 56, 3) and d.markers.time_s[0] == pytest.approx(217 / 120)
     assert d.markers.missing_labels() == ("Oglobal",)  # the lab-origin marker, (0, 0, 0) throughout
     for pf in d.platforms:
-        assert 0 < pf.loaded.sum() < len(pf.loaded) and pf.rate == 1200.0
+        assert 0 < pf.loaded.sum() < len(pf.loaded) and pf.rate_hz == 1200.0
         np.testing.assert_array_equal(np.isnan(pf.cop).any(axis=1), ~pf.loaded)
         assert np.isfinite(pf.force).all() and np.isfinite(pf.free_moment).all()
         assert (pf.force[~pf.loaded] == 0).all() and (pf.force[pf.loaded, 1] > 0).all()  # reaction: up

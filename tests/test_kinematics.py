@@ -477,7 +477,7 @@ def test_coordinates_write_to_sto(synthetic, tmp_path):
 def test_missing_cluster_marker_is_named(synthetic):
     model, ms, static, dynamic, _ = synthetic
     keep = [i for i, lab in enumerate(dynamic.labels) if lab != "R_THIGH_2"]
-    short = io.MarkerData(dynamic.time, tuple(dynamic.labels[i] for i in keep), dynamic.data[:, keep],
+    short = io.MarkerData(dynamic.time_s, tuple(dynamic.labels[i] for i in keep), dynamic.data[:, keep],
                           RATE, "m", "dynamic", "m")
     with pytest.raises(K.MarkerError, match=r"dynamic: cluster markers \['R_THIGH_2'\] are not in the file"):
         K.kinematics_from_markers(static, short, ms, model)
@@ -493,11 +493,11 @@ def test_long_gap_is_refused_naming_marker_and_frames(synthetic):
 
 def test_mm_m_confusion_is_refused(synthetic):
     _, ms, static, dynamic, _ = synthetic
-    in_mm = io.MarkerData(static.time, static.labels, 1000 * static.data, RATE, "m", "static_mm.trc", "m")
+    in_mm = io.MarkerData(static.time_s, static.labels, 1000 * static.data, RATE, "m", "static_mm.trc", "m")
     with pytest.raises(K.MarkerError, match=r"static_mm.trc: pelvis width R_ASIS–L_ASIS is 250 m at frames "
                                             r"0–19 .*states units 'm': are they right"):
         K.calibrate_static(in_mm, ms)
-    dyn_mm = io.MarkerData(dynamic.time, dynamic.labels, 1000 * dynamic.data, RATE, "m", "dyn_mm.trc", "m")
+    dyn_mm = io.MarkerData(dynamic.time_s, dynamic.labels, 1000 * dynamic.data, RATE, "m", "dyn_mm.trc", "m")
     with pytest.raises(K.MarkerError, match=r"dyn_mm.trc: cluster pelvis .* at frames 0–149"):
         K.segment_poses(dyn_mm, K.calibrate_static(static, ms))
 
@@ -540,10 +540,10 @@ def _write_c3d_markers(path, markers, prefix=""):
     import ezc3d
 
     c = ezc3d.c3d()
-    c["parameters"]["POINT"]["RATE"]["value"] = [markers.rate]
+    c["parameters"]["POINT"]["RATE"]["value"] = [markers.rate_hz]
     c["parameters"]["POINT"]["LABELS"]["value"] = tuple(prefix + lab for lab in markers.labels)
     c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
-    points = np.ones((4, len(markers.labels), len(markers.time)))
+    points = np.ones((4, len(markers.labels), len(markers.time_s)))
     points[:3] = 1e3 * markers.data.transpose(2, 1, 0)
     c["data"]["points"] = points
     c.write(str(path))

@@ -30,7 +30,7 @@ def movements(model):
 def external_knee_flexion(model, mv, wrenches):
     """External knee flexion moment (%BW·HT) and the full result."""
     result = inverse_dynamics(model, mv.q, mv.v, mv.a, wrenches, external=True).percent()
-    return result.knee.generalized[:, 0], result
+    return result.knee.generalized_pct[:, 0], result
 
 
 def interior(phases, name="static", margin=2):
@@ -167,7 +167,7 @@ def test_static_posture_gives_plausible_joint_moments(model, movements, posture)
     # External knee flexion moments of deep squats/kneels: a few %BW·HT (0-6 % in Chong 2017, 3-5 % in Pollard
     # 2011); without contact the synthetic postures give 4-7 %.
     assert np.all((knee[static] > 2.0) & (knee[static] < 10.0))
-    hip = result.hip.generalized[static, 0]
+    hip = result.hip.generalized_pct[static, 0]
     assert np.abs(hip).max() < 10.0
 
 
@@ -209,8 +209,8 @@ def test_off_sagittal_knee_moments_stay_within_published_ranges(model, movements
     mv = movements[posture]
     _, result = external_knee_flexion(model, mv, mv.wrenches_without_contact)
     coords = result.knee.coordinates
-    adduction = np.abs(result.knee.generalized[:, coords.index("knee_adduction")]).max()
-    rotation = np.abs(result.knee.generalized[:, coords.index("knee_rotation")]).max()
+    adduction = np.abs(result.knee.generalized_pct[:, coords.index("knee_adduction")]).max()
+    rotation = np.abs(result.knee.generalized_pct[:, coords.index("knee_rotation")]).max()
     log.info("%s: peak external knee adduction %.2f, rotation %.2f %%BW·HT", posture, adduction, rotation)
     scale = POSTURE_SPECS[posture].right_leg_share / 0.5
     assert adduction <= POLLARD_ADDUCTION_BWHT[1] * scale
@@ -228,8 +228,8 @@ def test_normative_contact_lowers_the_peak_knee_moment_and_not_the_hip(model, mo
     without, r0 = external_knee_flexion(model, mv, mv.wrenches_without_contact)
     with_, r1 = external_knee_flexion(model, mv, mv.wrenches_with_contact)
     # SPEC §6 (a): the hip moment is unchanged.
-    assert np.abs(r1.hip.moment - r0.hip.moment).max() < 1e-9
-    assert np.abs(r1.hip.generalized - r0.hip.generalized).max() < 1e-9
+    assert np.abs(r1.hip.moment_pct_bwht - r0.hip.moment_pct_bwht).max() < 1e-9
+    assert np.abs(r1.hip.generalized_pct - r0.hip.generalized_pct).max() < 1e-9
     # The change is the moment of the shank-side forces about the knee flexion axis: Σ F·d.
     c = mv.contact
     knee_angle = mv.q[:, model.q_index["knee_flexion"]]
@@ -267,4 +267,4 @@ def test_walking(model, movements):
     assert np.ptp(midfoot[first_stance, 0]) < 0.005  # the stance foot does not slide
     assert np.all(plate.cop_m[stance][:, 1] == 0.0)
     knee, result = external_knee_flexion(model, mv, mv.wrenches_without_contact)
-    assert np.abs(knee).max() < 6.0 and np.abs(result.hip.generalized[:, 0]).max() < 10.0
+    assert np.abs(knee).max() < 6.0 and np.abs(result.hip.generalized_pct[:, 0]).max() < 10.0

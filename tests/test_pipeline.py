@@ -25,8 +25,8 @@ def model():
 @pytest.fixture(scope="module")
 def fs_result(model):
     mv = synthetic_movement(model, "FS", rate_hz=10.0, quiet_s=0.2, descent_s=1.0, static_s=1.0, ascent_s=1.0)
-    return analyse_trial(model, mv.name, mv.time_s, mv.q, mv.v, mv.a, mv.wrenches_without_contact,
-                         mv.contact_pairs, posture="FS", phases=mv.phases, synthetic=True)
+    return analyse_trial(model, mv, name=mv.name, wrenches=mv.wrenches_without_contact, contact_pairs=mv.contact_pairs,
+                         posture="FS", phases=mv.phases, synthetic=True)
 
 
 def test_contact_changes_knee_not_hip(fs_result):

@@ -119,8 +119,8 @@ def test_balanced_sets_compared_on_a_synthetic_kneel():
 
     model = build_model(sex="male")
     mv = synthetic_movement(model, "DK", rate_hz=8.0)
-    rows = compare_balanced_sets(model, mv.name, mv.time_s, mv.q, mv.v, mv.a, mv.wrenches_without_contact,
-                                 mv.contact_pairs, phases=mv.phases)
+    rows = compare_balanced_sets(model, mv, name=mv.name, wrenches=mv.wrenches_without_contact, contact_pairs=mv.contact_pairs,
+                                 phases=mv.phases)
     assert [(r.balanced_set, r.condition) for r in rows] == [
         ("thesis9", "no_contact"), ("thesis9", "contact"), ("sagittal_knee", "no_contact"), ("sagittal_knee", "contact")]
     assert len(rows[0].balanced) == 9 and len(rows[2].balanced) == 6
@@ -139,7 +139,7 @@ def test_balanced_sets_compared_on_a_synthetic_kneel():
     j = model.v_index["knee_rotation"]
     carried = {}
     for balanced in ("thesis9", "sagittal_knee"):
-        c = analyse_trial(model, mv.name, mv.time_s, mv.q, mv.v, mv.a, mv.wrenches_without_contact, [],
+        c = analyse_trial(model, mv, name=mv.name, wrenches=mv.wrenches_without_contact,
                           balanced=balanced).conditions["no_contact"]
         share = c.loads.tau[:, j] - np.einsum("fm,fm->f", arms[:, :, j], c.muscles.forces_n)
         np.testing.assert_allclose(c.tibial.residual_moment_nm[:, 1], share + d * c.tibial.force_n[:, 2], atol=1e-9)

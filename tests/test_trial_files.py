@@ -365,7 +365,7 @@ def _walk_toml(tmp_path, dynamic, options=""):
 @needs_gait
 def test_one_frame_trial_is_refused(tmp_path, capsys):
     walk = read_trc(GAIT / "subject01_walk1.trc")
-    one = write_trc(tmp_path / "one.trc", type(walk)(walk.time[:1], walk.labels, walk.data[:1], walk.rate))
+    one = write_trc(tmp_path / "one.trc", type(walk)(walk.time_s[:1], walk.labels, walk.data[:1], walk.rate_hz))
     assert main(["id", str(_walk_toml(tmp_path, one)), "-o", str(tmp_path / "out")]) == 2
     assert "one.trc has 1 frame(s); a trial needs at least 10" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
@@ -385,8 +385,8 @@ def test_markers_missing_at_the_start_need_crop(tmp_path, capsys):
     trial = _walk_toml(tmp_path, dynamic, '[options]\ncrop = "longest_complete"\n')
     assert main(["id", str(trial), "-o", str(tmp_path / "out")]) == 0
     sto = read_sto(tmp_path / "out" / "walk_no_contact_id.sto")
-    assert sto.time[0] == pytest.approx(walk.time[15]) and len(sto.time) == len(walk.time) - 15
-    assert sto.header["hkf_crop"].startswith(f"frames 15–{len(walk.time) - 1} of {len(walk.time)}")
+    assert sto.time_s[0] == pytest.approx(walk.time_s[15]) and len(sto.time_s) == len(walk.time_s) - 15
+    assert sto.header["hkf_crop"].startswith(f"frames 15–{len(walk.time_s) - 1} of {len(walk.time_s)}")
     # zero_is_missing = false: the zeros are taken as positions, and the thigh cluster's shape refuses them
     literal = tmp_path / "literal.toml"
     literal.write_text(_walk_toml(tmp_path, dynamic).read_text().replace("[markers]\n", "[markers]\nzero_is_missing = false\n"))
@@ -411,7 +411,7 @@ def test_example_trials_run_hkf_id(tmp_path, caplog, example, data, n_plates):
     peak = sum(p.force_n[:, 1] for p in plates).max() / (trial.model.subject.mass_kg * 9.81)
     assert 0.9 < peak < 1.6, peak  # walking: about 1.1–1.3 body weights
     sto = read_sto(next((tmp_path / "out").glob("*_no_contact_id.sto")))
-    assert len(sto.time) == len(kin.time) and sto.header["hkf_crop"] == "none (whole trial)"
+    assert len(sto.time_s) == len(kin.time_s) and sto.header["hkf_crop"] == "none (whole trial)"
     if data == GC6:
         # knee/ankle landmarks are 0 0 0 in every dynamic frame: reconstructed from the clusters
         assert "lat_epicondyle" in kin.methods["reconstructed"] and "lat_malleolus" in kin.methods["reconstructed"]

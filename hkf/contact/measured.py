@@ -168,7 +168,7 @@ def read_measured_contact(path, *, region: str, index: str = "time", frame: str 
             raise HkfError(f"{path}: column '{column}' is in [{unit}]; expected {' or '.join(allowed)} (SI)")
     knee = None
     if index == "knee_flexion":
-        knee = series.time
+        knee = series.time_s
         deg = np.degrees(knee)
         outside = np.flatnonzero((deg < 0) | (deg > 180))
         if outside.size:
@@ -186,7 +186,7 @@ def read_measured_contact(path, *, region: str, index: str = "time", frame: str 
     normal = np.column_stack([series.column(f"normal_{c}") for c in "xyz"])
     try:
         return MeasuredContact(region=region, force_n=force, centre_m=centre, normal=normal, frame=frame,
-                               time_s=None if knee is not None else series.time, knee_flexion_rad=knee,
+                               time_s=None if knee is not None else series.time_s, knee_flexion_rad=knee,
                                source=str(path))
     except HkfError:
         raise

@@ -93,7 +93,7 @@ def fit_clusters(trial: MarkerData, markerset: MarkerSet, refs: dict, segments, 
             raise MarkerError(
                 f"{trial.source}: cluster {seg} {labels} departs from its static shape by up to "
                 f"{fit.rms.max() * 1e3:.1f} mm RMS (limit {max_rms * 1e3:.0f} mm) at frames "
-                f"{frame_runs(bad, trial.time)}; worst marker {worst} (swapped labels, or units "
+                f"{frame_runs(bad, trial.time_s)}; worst marker {worst} (swapped labels, or units "
                 f"differing from the static trial: {trial.source_units!r} here)"
             )
         fits[seg] = fit

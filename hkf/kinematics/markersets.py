@@ -152,6 +152,6 @@ def check_distance(what: str, a: np.ndarray, b: np.ndarray, names: str, markers:
     if bad.size:
         raise MarkerError(
             f"{markers.source}: {what} {names} is {np.median(dist[bad]):.4g} m at frames "
-            f"{frame_runs(bad, markers.time)}, outside the plausible {lo}–{hi} m; the file states units "
+            f"{frame_runs(bad, markers.time_s)}, outside the plausible {lo}–{hi} m; the file states units "
             f"{markers.source_units!r}: are they right?"
         )

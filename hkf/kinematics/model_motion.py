@@ -20,6 +20,7 @@ from hkf.coordinates import (
     Q_INDEX, ROTATIONAL_COORDINATES, TRANSLATIONAL_COORDINATES, V_INDEX, apply_knee_rollback,
 )
 from hkf.io import MarkerData, TimeSeries
+from hkf.motion import Motion
 
 from .calibration import calibrate_static
 from .joint_centres import JointCentre
@@ -108,7 +109,7 @@ def model_coordinates(poses: SegmentPoses, model, *, unwrap: bool = True) -> np.
         raise ValueError(
             "the model's ankle frame (tibial torsion) is not the one of these poses' knee alignment: build "
             "the model with hkf.urdf_gen.build.with_tibial_torsion(spec, poses.ankle_frame_rotation)")
-    q = np.zeros((len(poses.time), pm.nq))
+    q = np.zeros((len(poses.time_s), pm.nq))
     q[:, 0:3] = poses.pelvis.origin
     q[:, 3:7] = _continuous_quaternions(poses.pelvis.rotation)
     for name, column in zip(ROTATIONAL_COORDINATES, joint_angles(poses, unwrap=unwrap).T):
@@ -123,7 +124,7 @@ def model_coordinates(poses: SegmentPoses, model, *, unwrap: bool = True) -> np.
     return q
 
 
-def tangent_derivatives(model, q: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
+def tangent_derivatives(model, q: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """Velocities and accelerations (F, nv) by finite differences in Pinocchio's tangent space.
 
     v_k = pin.difference(q_{k-1}, q_{k+1}) / (2 dt) inside the trial and the
@@ -139,14 +140,14 @@ def tangent_derivatives(model, q: np.ndarray, rate: float) -> tuple[np.ndarray, 
     ----------
     model : pinocchio.Model or an object with ``.pin_model``
     q : ndarray, shape (F, nq), F >= 3
-    rate : float
+    rate_hz : float
         Sampling rate, Hz.
     """
     pm = getattr(model, "pin_model", model)
     n = len(q)
     if n < 3:
         raise ValueError(f"tangent_derivatives needs at least 3 frames, got {n}")
-    h = 1.0 / rate
+    h = 1.0 / rate_hz
     q = np.ascontiguousarray(q, dtype=float)
 
     def diff(i: int, j: int) -> np.ndarray:
@@ -163,31 +164,19 @@ def tangent_derivatives(model, q: np.ndarray, rate: float) -> tuple[np.ndarray, 
 
 
 @dataclass(frozen=True)
-class ModelKinematics:
-    """Model kinematics of a trial, ready for ``pinocchio.rnea(model, data, q[k], v[k], a[k])``.
+class ModelKinematics(Motion):
+    """Model kinematics of a measured trial: a :class:`~hkf.motion.Motion` with the poses behind it.
 
     Attributes
     ----------
-    time : ndarray, shape (F,)
-        s.
-    rate : float
-        Hz.
-    q : ndarray, shape (F, 20)
-        Configuration (free-flyer position m, quaternion x y z w, then
-        :data:`hkf.coordinates.COORDINATES` in rad or m).
-    v, a : ndarray, shape (F, 19)
-        Tangent-space velocities and accelerations (:func:`tangent_derivatives`).
+    time_s, rate_hz, q, v, a, source : the :class:`~hkf.motion.Motion` (v, a by
+        :func:`tangent_derivatives`; source the dynamic marker file).
     poses : SegmentPoses
         The measured segment frames behind q.
     methods : dict of str to str
         Joint-centre methods, filter, gap filling, differentiation.
     """
 
-    time: np.ndarray
-    rate: float
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
     poses: SegmentPoses
     methods: dict[str, str] = field(default_factory=dict)
 
@@ -200,10 +189,10 @@ class ModelKinematics:
         """Pelvis pose and joint coordinates as a table in degrees (for :func:`hkf.io.write_sto`)."""
         named = self.coordinates(degrees=True)
         return TimeSeries(
-            time=self.time,
+            time_s=self.time_s,
             labels=PELVIS_Q_LABELS + COORDINATES,
             data=np.column_stack([self.q[:, :len(PELVIS_Q_LABELS)]] + [named[n] for n in COORDINATES]),
-            rate=self.rate,
+            rate_hz=self.rate_hz,
             units=("m",) * 3 + ("",) * 4 + tuple("m" if n in TRANSLATIONAL_COORDINATES else "deg" for n in COORDINATES),
             in_degrees=True,
             header={f"hkf_{key}": value for key, value in self.methods.items()},
@@ -243,8 +232,8 @@ def kinematics_from_markers(
 def model_kinematics(poses: SegmentPoses, model) -> ModelKinematics:
     """q (:func:`model_coordinates`), v and a (:func:`tangent_derivatives`) of measured segment poses."""
     q = model_coordinates(poses, model)
-    v, a = tangent_derivatives(model, q, poses.rate)
+    v, a = tangent_derivatives(model, q, poses.rate_hz)
     methods = dict(poses.methods)
     methods["derivatives"] = ("central differences in the tangent space (pin.difference), "
                               "second-order one-sided at the ends, of the filtered, unwrapped q")
-    return ModelKinematics(poses.time, poses.rate, q, v, a, poses, methods)
+    return ModelKinematics(poses.time_s, poses.rate_hz, q, v, a, poses.source, poses, methods)

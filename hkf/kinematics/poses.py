@@ -28,9 +28,9 @@ class SegmentPoses:
 
     Attributes
     ----------
-    time : ndarray, shape (F,)
+    time_s : ndarray, shape (F,)
         s.
-    rate : float
+    rate_hz : float
         Hz.
     pelvis, femur, tibia, foot : Pose
         Origins at mid-ASIS, HJC, tibial KJC and the foot's AJC.
@@ -46,8 +46,8 @@ class SegmentPoses:
         to the model's knee: the ankle angles are taken from it. None: ``tibia`` itself.
     """
 
-    time: np.ndarray
-    rate: float
+    time_s: np.ndarray
+    rate_hz: float
     pelvis: Pose
     femur: Pose
     tibia: Pose
@@ -125,14 +125,14 @@ def segment_poses(
     methods["filter"] = (
         "none" if cutoff is None else
         f"2nd-order Butterworth {cutoff:g} Hz forward-backward on markers (zero lag, -3 dB at "
-        f"{effective_cutoff(cutoff, trial.rate):.2f} Hz)"
+        f"{effective_cutoff(cutoff, trial.rate_hz):.2f} Hz)"
     )
     methods["reconstructed"] = ", ".join(
         n for seg in SEGMENTS for n in calibration.points[seg] if n in LANDMARK_SEGMENT and n not in direct
     ) or "none"
     return SegmentPoses(
-        time=trial.time,
-        rate=trial.rate,
+        time_s=trial.time_s,
+        rate_hz=trial.rate_hz,
         pelvis=pelvis_frame(p["r_asis"], p["l_asis"], p["mid_psis"]),
         femur=femur_frame(p["hjc"], p["kjc_femur"], p[ms.femur_lateral]),
         tibia=tibia_frame(p["kjc_tibia"], p["ajc_tibia"], p["lat_malleolus"]),

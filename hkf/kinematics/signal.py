@@ -1,7 +1,7 @@
 """Signal processing of sampled data: zero-lag Butterworth low-pass and gap filling (SPEC §5).
 
 :func:`butterworth` and :func:`effective_cutoff` work on any array sampled at
-``rate`` Hz (markers, force plates, EMG envelopes); :func:`fill_gaps` and
+``rate_hz`` Hz (markers, force plates, EMG envelopes); :func:`fill_gaps` and
 :func:`fill_and_filter` on marker trials (:class:`hkf.io.MarkerData`, m).
 """
 
@@ -25,7 +25,7 @@ def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def butterworth(data: np.ndarray, rate: float, cutoff: float = 6.0, order: int = 2, axis: int = 0) -> np.ndarray:
+def butterworth(data: np.ndarray, rate_hz: float, cutoff: float = 6.0, order: int = 2, axis: int = 0) -> np.ndarray:
     """Zero-lag low-pass: Butterworth (``scipy.signal.butter``) run forward and backward (``filtfilt``).
 
     The two passes square the magnitude response and cancel the phase: gain 1
@@ -37,7 +37,7 @@ def butterworth(data: np.ndarray, rate: float, cutoff: float = 6.0, order: int =
     ----------
     data : array_like
         Samples, finite (fill gaps first), along ``axis``.
-    rate : float
+    rate_hz : float
         Sampling rate in Hz.
     cutoff : float
         Design cutoff of each pass in Hz (default 6 Hz).
@@ -47,23 +47,23 @@ def butterworth(data: np.ndarray, rate: float, cutoff: float = 6.0, order: int =
         Time axis.
     """
     arr = np.asarray(data, dtype=float)
-    if not 0 < cutoff < rate / 2:
-        raise ValueError(f"cutoff {cutoff} Hz must lie between 0 and the Nyquist frequency {rate / 2} Hz")
+    if not 0 < cutoff < rate_hz / 2:
+        raise ValueError(f"cutoff {cutoff} Hz must lie between 0 and the Nyquist frequency {rate_hz / 2} Hz")
     if not np.isfinite(arr).all():
         raise ValueError("butterworth: data contain NaN or inf; fill gaps first (fill_gaps)")
-    b, a = butter(order, cutoff, fs=rate)
+    b, a = butter(order, cutoff, fs=rate_hz)
     if arr.shape[axis] <= 3 * max(len(a), len(b)):
         raise ValueError(f"butterworth: {arr.shape[axis]} samples are too few for filtfilt")
     return filtfilt(b, a, arr, axis=axis)
 
 
-def effective_cutoff(cutoff: float, rate: float, order: int = 2) -> float:
+def effective_cutoff(cutoff: float, rate_hz: float, order: int = 2) -> float:
     """-3 dB frequency (Hz) of :func:`butterworth` (two passes of a digital Butterworth).
 
     The bilinear design has |H|² = 1 / (1 + (tan(πf/fs) / tan(πfc/fs))^(2n)); the
     two passes give |H|², which is 1/√2 where tan(πf/fs) = tan(πfc/fs)·(√2 - 1)^(1/2n).
     """
-    return rate / np.pi * np.arctan(np.tan(np.pi * cutoff / rate) * (np.sqrt(2.0) - 1.0) ** (1.0 / (2 * order)))
+    return rate_hz / np.pi * np.arctan(np.tan(np.pi * cutoff / rate_hz) * (np.sqrt(2.0) - 1.0) ** (1.0 / (2 * order)))
 
 
 def fill_gaps(markers: MarkerData, labels=None, max_gap: int = 10) -> MarkerData:
@@ -93,7 +93,7 @@ def fill_gaps(markers: MarkerData, labels=None, max_gap: int = 10) -> MarkerData
     absent = [lab for lab in labels if lab not in markers.labels]
     if absent:
         raise MarkerError(f"{markers.source}: markers {absent} are not in the file (all frames)")
-    data, t, n = markers.data.copy(), markers.time, len(markers.time)
+    data, t, n = markers.data.copy(), markers.time_s, len(markers.time_s)
     problems, filled = [], 0
     for label in labels:
         j = markers.labels.index(label)
@@ -128,5 +128,5 @@ def fill_and_filter(trial: MarkerData, labels, cutoff: float | None, max_gap: in
     idx = [sub.labels.index(lab) for lab in labels]
     data = sub.data.copy()
     if cutoff is not None:
-        data[:, idx] = butterworth(data[:, idx], trial.rate, cutoff)
+        data[:, idx] = butterworth(data[:, idx], trial.rate_hz, cutoff)
     return sub.replace_data(data)

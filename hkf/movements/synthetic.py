@@ -97,6 +97,7 @@ from ..dynamics import ForcePlate, joint_placements
 from ..frames import cardan_zxy
 from ..kinematics import tangent_derivatives
 from ..model import GRAVITY
+from ..motion import Motion
 from .phases import Phases
 
 log = logging.getLogger(__name__)
@@ -151,19 +152,17 @@ POSTURE_SPECS = {
 }
 
 
-@dataclass
-class SyntheticMovement:
-    """A SYNTHETIC trial (not measured), ready for :func:`~hkf.dynamics.inverse_dynamics`.
+@dataclass(frozen=True)
+class SyntheticMovement(Motion):
+    """A SYNTHETIC trial (not measured): a :class:`~hkf.motion.Motion` with its loads.
 
     Attributes
     ----------
+    time_s, rate_hz, q, v, a, source : the :class:`~hkf.motion.Motion` (v, a by
+        :func:`~hkf.kinematics.tangent_derivatives`; source "synthetic <posture>").
     name : e.g. "synthetic_DK_female".
     posture : movement code (:data:`MOVEMENTS`).
     sex : the subject's sex.
-    rate_hz : sampling rate.
-    time_s : (N,) time, s.
-    q, v, a : (N, 20), (N, 19), (N, 19) (v, a by
-        :func:`~hkf.kinematics.tangent_derivatives`).
     wrenches_without_contact : ground (and knee-floor) reactions:
         :class:`~hkf.dynamics.ForcePlate` objects with their body set.
     contact_pairs : intersegmental pairs of the normative contact (empty for WK).
@@ -177,11 +176,6 @@ class SyntheticMovement:
     name: str
     posture: str
     sex: str
-    rate_hz: float
-    time_s: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
     wrenches_without_contact: list
     contact_pairs: list
     phases: Phases | None
@@ -496,7 +490,7 @@ def synthetic_movement(
     if posture == "WK":
         time, q, plates, notes = _walk(model, rate_hz, cycles)
         v, a = tangent_derivatives(model, q, rate_hz)
-        return SyntheticMovement(name, posture, sex, rate_hz, time, q, v, a, plates, [], None, 1.0,
+        return SyntheticMovement(time, rate_hz, q, v, a, f"synthetic {posture}", name, posture, sex, plates, [], None, 1.0,
                                  notes=tuple(notes))
 
     spec = POSTURE_SPECS[posture]
@@ -539,5 +533,6 @@ def synthetic_movement(
              f"knee flexion to {math.degrees(max_knee):.1f}°; normative contact {contact.group} "
              f"({contact.dataset}): TC {contact.tc_force_n:.1f} N at {1e3 * contact.tc_cof_m:.0f} mm"
              + (f", HG {contact.hg_force_n:.1f} N at {1e3 * contact.hg_cof_m:.0f} mm" if contact.hg_force_n else "")]
-    return SyntheticMovement(name, posture, sex, rate_hz, time, q, v, a, plates, contact.pairs(model, q), phases,
+    return SyntheticMovement(time, rate_hz, q, v, a, f"synthetic {posture}", name, posture, sex, plates,
+                             contact.pairs(model, q), phases,
                              share, contact=contact, notes=tuple(notes))
