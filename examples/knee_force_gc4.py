@@ -74,16 +74,16 @@ def main(argv=None) -> dict:
     kin = trial.kinematics
     for key in ("hip_centre", "knee_centre", "ankle_centre"):
         print(f"{key.replace('_', ' ')}: {kin.methods[key]}")
-    result = analyse_trial(trial.model, trial.name, kin.time, kin.q, kin.v, kin.a, trial.plates, [],
+    result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates,
                            methods=kin.methods, specific_tension_n_per_cm2=args.sigma, balanced=args.balanced,
                            progress=lambda m: print("  " + m, flush=True))
     run = result.conditions["no_contact"]
     predicted = run.tibial.compression_bw
 
     measured_rows = measured_force_bw(args.measured)
-    row = np.rint(kin.time * kin.rate).astype(int) + 1 - FIRST_FRAME  # C3D frame - 218
+    row = np.rint(kin.time_s * kin.rate_hz).astype(int) + 1 - FIRST_FRAME  # C3D frame - 218
     inside = (row >= 0) & (row < len(measured_rows))
-    measured = np.full(len(kin.time), np.nan)
+    measured = np.full(len(kin.time_s), np.nan)
     measured[inside] = measured_rows[row[inside]]
     vertical = sum(np.where(np.abs(p.force_n[:, 1]) >= p.threshold_n, p.force_n[:, 1], 0.0) for p in trial.plates)
     stance = vertical > 0
@@ -94,7 +94,7 @@ def main(argv=None) -> dict:
     frames = np.flatnonzero(used)
     infeasible = int((~run.muscles.solution.feasible[used]).sum())
     print(f"\n{trial.name}, σ = {args.sigma:g} N/cm², balanced {args.balanced}, right stance frames {frames[0]}–{frames[-1]} "
-          f"({used.sum()} frames, {kin.time[frames[0]]:.3f}–{kin.time[frames[-1]]:.3f} s; "
+          f"({used.sum()} frames, {kin.time_s[frames[0]]:.3f}–{kin.time_s[frames[-1]]:.3f} s; "
           f"{infeasible} need reserves)")
     print(f"  RMSD {stats['rmsd_bw']:.2f} BW   r² {stats['r2_pearson']:.2f}   "
           f"R² (1 − SS_res/SS_tot) {stats['r2_determination']:.2f}")

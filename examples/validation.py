@@ -93,12 +93,12 @@ def _r2(x: np.ndarray, y: np.ndarray) -> float:
 
 def _gait2354_moments(trial, loads, stance, data: Path) -> str:
     peer = read_mot(data / "opensim_gait2354_subject01" / "opensim_inverse_dynamics.sto")
-    t = trial.kinematics.time
-    inside = stance & (t >= peer.time[0]) & (t <= peer.time[-1])
+    t = trial.kinematics.time_s
+    inside = stance & (t >= peer.time_s[0]) & (t <= peer.time_s[-1])
     out = []
     for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1), ("knee_flexion", "knee_angle_r_moment", -1)):
         x = sign * loads.coordinate(ours)[inside]
-        y = np.interp(t[inside], peer.time, peer.column(theirs))
+        y = np.interp(t[inside], peer.time_s, peer.column(theirs))
         out.append(f"{ours.split('_')[0]} flexion moment R² {_r2(x, y):.2f}")
     return "vs OpenSim ID: " + ", ".join(out)
 
@@ -106,7 +106,7 @@ def _gait2354_moments(trial, loads, stance, data: Path) -> str:
 def _gc4_measured(trial, compression_bw, stance, data: Path) -> str:
     kin = trial.kinematics
     rows = knee_force_gc4.measured_force_bw(data / "gc4_jw_gait" / "jw_ngait_og3_knee_forces.csv")
-    row = np.rint(kin.time * kin.rate).astype(int) + 1 - knee_force_gc4.FIRST_FRAME
+    row = np.rint(kin.time_s * kin.rate_hz).astype(int) + 1 - knee_force_gc4.FIRST_FRAME
     inside = (row >= 0) & (row < len(rows))
     measured = np.full(len(row), np.nan)
     measured[inside] = rows[row[inside]]
@@ -159,7 +159,7 @@ def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
         kin = trial.kinematics
         stance = _stance(trial)
         for balanced in sets:
-            result = analyse_trial(trial.model, trial.name, kin.time, kin.q, kin.v, kin.a, trial.plates, [],
+            result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates,
                                    methods=kin.methods, specific_tension_n_per_cm2=sigma, balanced=balanced)
             c = result.conditions["no_contact"]
             comp = c.tibial.compression_bw
@@ -173,7 +173,7 @@ def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
                 NOTES[f"gc6 eversion {balanced}"] = eversion_capacity(trial.model, c, stance)
             elif toml.startswith("gc4"):
                 extra = _gc4_measured(trial, comp, stance, data)
-                NOTES[f"gc4 {balanced}"] = (f"frame {k} (t = {kin.time[k]:.2f} s, knee {np.degrees(kin.q[k, trial.model.q_index['knee_flexion']]):.0f}°): "
+                NOTES[f"gc4 {balanced}"] = (f"frame {k} (t = {kin.time_s[k]:.2f} s, knee {np.degrees(kin.q[k, trial.model.q_index['knee_flexion']]):.0f}°): "
                                             + decomposition(trial.model, kin.q, c, k))
             out.append(WalkRow(label, balanced, int(stance.sum()), float(comp[k]), float(c.tibial.ap_shear_bw[k]),
                                float(c.tibial.ml_shear_bw[k]),
@@ -225,8 +225,8 @@ def postures(sets, sigma: float) -> list[str]:
     for posture in POSTURES:
         mv = synthetic_movement(model, posture)
         for balanced in sets:
-            result = analyse_trial(model, mv.name, mv.time_s, mv.q, mv.v, mv.a, mv.wrenches_without_contact,
-                                   mv.contact_pairs, posture=posture, phases=mv.phases, synthetic=True,
+            result = analyse_trial(model, mv, name=mv.name, wrenches=mv.wrenches_without_contact, contact_pairs=mv.contact_pairs,
+                                   posture=posture, phases=mv.phases, synthetic=True,
                                    specific_tension_n_per_cm2=sigma, balanced=balanced)
             summary = {s.condition: s for s in summarise(result)}
             if balanced == sets[0]:
