@@ -30,7 +30,7 @@ from hkf.io import read_trc
 from hkf.kinematics import calibrate_static, load_markerset, model_kinematics, segment_poses
 from hkf.model import build_model
 from hkf.study import analyse_trial
-from hkf.trial import _plate
+from hkf.trial import read_force_plates
 from hkf.urdf_gen.subject import Subject
 
 logging.disable(logging.WARNING)
@@ -61,7 +61,7 @@ def main(argv=None):
            "cop": ["ground_force_px", "ground_force_py", "ground_force_pz"],
            "moment": ["ground_torque_x", "ground_torque_y", "ground_torque_z"]}
     one = kin.time_s[:151]
-    plate = _plate(grf, data, "bench", one, "y", 6.0)
+    plate = read_force_plates(grf, data, "bench", one, "y", 6.0)[0]
     plate = replace(plate, force_n=np.tile(plate.force_n, (10, 1)), cop_m=np.tile(plate.cop_m, (10, 1)),
                     free_moment_nm=np.tile(plate.free_moment_nm, (10, 1)))
     pairs = normative_contact(model, "FS").pairs(model, kin.q)

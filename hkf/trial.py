@@ -497,8 +497,15 @@ def _external_loads(table: dict, base: Path, where: str, time: np.ndarray, cutof
     return plates
 
 
-def _plates(table: dict, base: Path, where: str, time: np.ndarray, up_axis: str, cutoff: float) -> list[ForcePlate]:
-    """The plates of one ``[[force_plates]]`` entry: one for ``file``, one per right-leg force of ``external_loads``."""
+def read_force_plates(table: dict, base: Path, where: str, time: np.ndarray, up_axis: str,
+                      cutoff: float) -> list[ForcePlate]:
+    """The plates of one ``[[force_plates]]`` entry of a trial file at the marker times ``time`` (s).
+
+    One plate for ``file`` (OpenSim MOT/STO columns, or a C3D platform), one per
+    right-leg force of ``external_loads``; paths relative to ``base``, errors
+    (:class:`TrialError`) name ``where``; ``up_axis`` of C3D files, low-pass
+    ``cutoff`` (Hz). Forces lab frame (Y up), N, m, N·m, on the subject.
+    """
     if "external_loads" in table:
         return _external_loads(table, base, where, time, cutoff)
     return [_plate(table, base, where, time, up_axis, cutoff)]
@@ -562,8 +569,11 @@ def _joint_centre(markers: dict, joint: str, static: MarkerData, markerset, base
     return functional_joint_centre(_markers(file, markers), static, markerset, joint, cutoff=cutoff)
 
 
-def _markerset(markers: dict, base: Path, where: str):
-    """``markerset``: a shipped name, or a TOML file relative to the trial file."""
+def load_trial_markerset(markers: dict, base: Path, where: str):
+    """The ``[markers] markerset`` of a trial file: a shipped name, or a TOML file relative to ``base``.
+
+    Errors (:class:`TrialError`, or the marker set's own) name ``where``.
+    """
     value = markers.get("markerset", "gait2354")
     if value.endswith(".toml") or "/" in value or "\\" in value:
         return load_markerset(_path(base, value, f"{where} [markers] markerset"))
@@ -653,7 +663,7 @@ def load_trial(path: str | Path) -> TrialInputs:
                          "derivatives)")
     if abs(static.rate_hz - dynamic.rate_hz) > 1e-6 * dynamic.rate_hz:
         log.info("static %.6g Hz and dynamic %.6g Hz differ (only the static mean is used)", static.rate_hz, dynamic.rate_hz)
-    markerset = _markerset(markers, base, where)
+    markerset = load_trial_markerset(markers, base, where)
     options = doc.get("options", {})
     cutoff = float(options.get("cutoff_hz", 6.0))
     hip, knee, ankle = (_joint_centre(markers, joint, static, markerset, base, where, cutoff, dynamic)
@@ -677,7 +687,7 @@ def load_trial(path: str | Path) -> TrialInputs:
     plates = [
         plate
         for i, t in enumerate(doc.get("force_plates", []))
-        for plate in _plates(t, base, f"{where} [[force_plates]] #{i + 1}", kin.time_s, up, cutoff)
+        for plate in read_force_plates(t, base, f"{where} [[force_plates]] #{i + 1}", kin.time_s, up, cutoff)
     ]
     return TrialInputs(doc.get("name", path.stem), model, kin, plates, doc.get("contact", {"source": "none"}),
                        options, str(path))

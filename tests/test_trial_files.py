@@ -15,7 +15,7 @@ from hkf.dynamics import inverse_dynamics
 from hkf.errors import HkfError
 from hkf.io import TimeSeries, read_sto, read_trc, write_sto, write_trc
 from hkf.modeldata import load_landmarks
-from hkf.trial import TrialError, _markerset, _plate, _plates, load_trial, read_trial_file
+from hkf.trial import TrialError, load_trial, load_trial_markerset, read_force_plates, read_trial_file
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
@@ -107,12 +107,12 @@ def test_markerset_file_is_relative_to_the_trial_file(tmp_path):
     (tmp_path / "sets").mkdir()
     mine = tmp_path / "sets" / "mine.toml"
     shutil.copy(ROOT / "models" / "markersets" / "generic_cluster.toml", mine)
-    assert _markerset({"markerset": "sets/mine.toml"}, tmp_path, "T").source == str(mine)
-    assert _markerset({"markerset": "gait2354"}, tmp_path, "T").source.endswith("markersets/gait2354.toml")
+    assert load_trial_markerset({"markerset": "sets/mine.toml"}, tmp_path, "T").source == str(mine)
+    assert load_trial_markerset({"markerset": "gait2354"}, tmp_path, "T").source.endswith("markersets/gait2354.toml")
     with pytest.raises(TrialError, match=r"T \[markers\] markerset: file not found: .*absent.toml"):
-        _markerset({"markerset": "absent.toml"}, tmp_path, "T")
+        load_trial_markerset({"markerset": "absent.toml"}, tmp_path, "T")
     with pytest.raises(TrialError, match="no shipped marker set 'nosuch'"):
-        _markerset({"markerset": "nosuch"}, tmp_path, "T")
+        load_trial_markerset({"markerset": "nosuch"}, tmp_path, "T")
 
 
 # --- 3. force plates ---------------------------------------------------------------------------
@@ -137,11 +137,11 @@ def _grf(path, t0=0.0, t1=1.0, rate=1000.0, sign=1.0, edit=None, weight=None):
 
 
 def test_plate_a_sample_late_gets_zero_load_with_a_warning(tmp_path, caplog):
-    ref = _plate(TABLE, _grf(tmp_path / "grf.sto").parent, "T", MARKER_TIME, "y", 6.0)
+    ref = read_force_plates(TABLE, _grf(tmp_path / "grf.sto").parent, "T", MARKER_TIME, "y", 6.0)[0]
     late = dict(TABLE, file="late.sto")
     _grf(tmp_path / "late.sto", t0=0.001)
     with caplog.at_level(logging.WARNING, logger="hkf.trial"):
-        plate = _plate(late, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        plate = read_force_plates(late, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
     assert "late.sto covers 0.0010–1.0000 s, the marker trial 0.0000–1.0000 s: zero load in the 1 marker frame(s) " \
            "outside the plate record" in caplog.text
     assert np.all(plate.force_n[0] == 0)
@@ -153,28 +153,28 @@ def test_plate_gap_longer_than_a_marker_frame_is_refused(tmp_path):
     _grf(tmp_path / "grf.sto", t0=0.03)
     with pytest.raises(TrialError, match=r"T: grf.sto covers 0.0300–1.0000 s, the marker trial 0.0000–1.0000 s: "
                                          r"the plate record must cover the marker trial to within one marker frame"):
-        _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
 
 
 def test_plate_reaction_sign_zero_and_nan_columns(tmp_path):
     _grf(tmp_path / "grf.sto", sign=-1.0)  # the load on the plate, labelled as the reaction
     with pytest.raises(TrialError, match=r"vertical \(lab Y\) force of grf.sto 'fy' on the subject points down .* "
                                          r"set reaction = false \(now true\)"):
-        _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)
-    assert _plate(dict(TABLE, reaction=False), tmp_path, "T", MARKER_TIME, "y", 6.0).force_n[:, 1].max() > 600
+        read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
+    assert read_force_plates(dict(TABLE, reaction=False), tmp_path, "T", MARKER_TIME, "y", 6.0)[0].force_n[:, 1].max() > 600
     _grf(tmp_path / "grf.sto", weight=lambda t: 0 * t)
     with pytest.raises(TrialError, match=r"grf.sto columns \['fx', 'fy', 'fz'\] are zero throughout the trial"):
-        _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
     _grf(tmp_path / "grf.sto", edit=lambda t, d: d.__setitem__((slice(400, 403), 1), np.nan))
     with pytest.raises(TrialError, match=r"grf.sto column 'fy' has 3 NaN samples \(0.4000–0.4020 s\)"):
-        _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
     _grf(tmp_path / "grf.sto", edit=lambda t, d: d.__setitem__((slice(500, 503), 3), np.nan))
     with pytest.raises(TrialError, match="column 'px' has 3 NaN samples where the plate is loaded"):
-        _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
     _grf(tmp_path / "grf.sto", edit=lambda t, d: d.__setitem__((slice(0, 100), slice(3, 9)), np.nan))
-    _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)  # NaN CoP/moment while unloaded: fine
+    read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]  # NaN CoP/moment while unloaded: fine
     with pytest.raises(TrialError, match="grf.sto has no column 'fyy'; did you mean 'fy'?"):
-        _plate(dict(TABLE, force=["fx", "fyy", "fz"]), tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates(dict(TABLE, force=["fx", "fyy", "fz"]), tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
 
 
 def test_cop_at_heel_strike_is_never_blended_with_unloaded_samples(tmp_path):
@@ -187,7 +187,7 @@ def test_cop_at_heel_strike_is_never_blended_with_unloaded_samples(tmp_path):
         d[:, 5] = np.where(stance, 0.2, 0.0)
 
     _grf(tmp_path / "grf.sto", edit=walk_cop)
-    plate = _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)
+    plate = read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
     loaded = plate.loaded
     assert loaded.sum() > 40
     cop = plate.cop_m[loaded]
@@ -205,8 +205,8 @@ def test_several_plates_under_one_foot_sum(tmp_path):
     _grf(tmp_path / "a.sto", weight=share)
     _grf(tmp_path / "b.sto", weight=lambda t: 1 - share(t))
     _grf(tmp_path / "grf.sto")
-    plates = [_plate(dict(TABLE, file=f), tmp_path, "T", MARKER_TIME, "y", 6.0) for f in ("a.sto", "b.sto")]
-    whole = _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)
+    plates = [read_force_plates(dict(TABLE, file=f), tmp_path, "T", MARKER_TIME, "y", 6.0)[0] for f in ("a.sto", "b.sto")]
+    whole = read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0]
     q = model.neutral_q()[None].repeat(len(MARKER_TIME), 0)
     v = np.zeros((len(q), model.pin_model.nv))
     both = inverse_dynamics(model, q, v, v, plates).tau
@@ -233,25 +233,25 @@ def test_opensim_external_loads_pick_the_right_leg(tmp_path, caplog):
     _grf(tmp_path / "grf.sto")
     _xml(tmp_path / "loads.xml", [("FP1", "calcn_r", "", "ground"), ("FP2", "calcn_l", "", "ground")])
     with caplog.at_level(logging.INFO, logger="hkf.trial"):
-        plates = _plates({"external_loads": "loads.xml"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        plates = read_force_plates({"external_loads": "loads.xml"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
     assert [(p.name, p.body) for p in plates] == [("grf.sto:FP1", "foot")]
     assert "FP2 acts on calcn_l (left leg, not modelled); skipped" in caplog.text
-    np.testing.assert_allclose(plates[0].force_n, _plate(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0).force_n)
+    np.testing.assert_allclose(plates[0].force_n, read_force_plates(TABLE, tmp_path, "T", MARKER_TIME, "y", 6.0)[0].force_n)
     _xml(tmp_path / "loads.xml", [("knee", "tibia_r", "", "ground")], datafile="elsewhere.sto")
     (tmp_path / "sub").mkdir()
     shutil.copy(tmp_path / "grf.sto", tmp_path / "sub" / "mine.sto")
-    plates = _plates({"external_loads": "loads.xml", "data_file": "sub/mine.sto"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
+    plates = read_force_plates({"external_loads": "loads.xml", "data_file": "sub/mine.sto"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
     assert plates[0].body == "tibia"
     with pytest.raises(TrialError, match="elsewhere.sto"):
-        _plates({"external_loads": "loads.xml"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates({"external_loads": "loads.xml"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
     _xml(tmp_path / "loads.xml", [("FP1", "pelvis", "", "ground")])
     with pytest.raises(TrialError, match="ExternalForce FP1 acts on 'pelvis'; hkf models the right leg bodies"):
-        _plates({"external_loads": "loads.xml"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates({"external_loads": "loads.xml"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
     _xml(tmp_path / "loads.xml", [("FP1", "calcn_r", "", "calcn_r")])
     with pytest.raises(TrialError, match="force_expressed_in_body = 'calcn_r'; only ground"):
-        _plates({"external_loads": "loads.xml"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates({"external_loads": "loads.xml"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
     with pytest.raises(TrialError, match="T file: not used with external_loads"):
-        _plates({"external_loads": "loads.xml", "file": "grf.sto"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
+        read_force_plates({"external_loads": "loads.xml", "file": "grf.sto"}, tmp_path, "T", MARKER_TIME, "y", 6.0)
 
 
 # --- 5. measured-contact CSVs ------------------------------------------------------------------
