@@ -112,12 +112,25 @@ def test_synthetic_movement_is_labelled_and_consistent(model, movements, posture
 
 
 def test_any_subject_and_overrides():
+    """Overrides reach the model: the static knee angle between the femur and tibia long axes (Pinocchio
+    placements) is the requested 140°, and inverse dynamics finds the rest of the body carrying what the
+    right leg does not: the pelvis residual supplies the modelled segments' weight minus 0.8 BW."""
     tall = build_model(sex="male", height_m=1.92, mass_kg=95.0)
     mv = synthetic_movement(tall, "PUK", max_knee_flexion_deg=140.0, right_leg_share=0.8, rate_hz=64.0)
     assert mv.name == "synthetic_PUK_male" and mv.contact.group == "male"
-    assert np.degrees(mv.q[mv.phases.slice("static"), tall.q_index["knee_flexion"]]) == pytest.approx(140.0)
-    vertical = sum(w.force_n[interior(mv.phases), 1] for w in mv.wrenches_without_contact)
-    assert vertical == pytest.approx(0.8 * tall.body_weight_n)
+    static = interior(mv.phases)
+    pm = tall.pin_model
+    data = pm.createData()
+    loads = inverse_dynamics(tall, mv.q, mv.v, mv.a, mv.wrenches_without_contact)
+    residual_lab = []
+    for qk, force in zip(mv.q[static], loads.pelvis.force[static]):
+        pin.forwardKinematics(pm, data, qk)
+        femur_y, tibia_y = (data.oMi[tall.body_joint_ids[b]].rotation[:, 1] for b in ("femur", "tibia"))
+        assert math.degrees(math.acos(femur_y @ tibia_y)) == pytest.approx(140.0, abs=1e-6)
+        residual_lab.append(data.oMi[tall.body_joint_ids["pelvis"]].rotation @ force)
+    residual_lab = np.array(residual_lab)
+    segments_weight = sum(inertia.mass for inertia in pm.inertias) * 9.81
+    assert residual_lab[:, 1] == pytest.approx(segments_weight - 0.8 * tall.body_weight_n, rel=1e-9)
     with pytest.raises(ValueError, match="HS, FS, DK, PK, DUK, PUK, WK"):
         synthetic_movement(tall, "squat")
 
@@ -244,15 +257,20 @@ def test_normative_contact_lowers_the_peak_knee_moment_and_not_the_hip(model, mo
     assert 0.05 * -TABLE_6_1[posture] < drop <= -TABLE_6_1[posture]
 
 
-def test_contact_effect_ranks_the_postures_like_table_6_1(model, movements):
-    static_drop = {}
+def test_contact_effect_from_the_model_ranks_the_postures_like_table_6_1(model, movements):
+    """Inverse dynamics with and without the normative contact: the static-phase drop of the external
+    knee flexion moment ranks the postures as Table 6-1's changes do (FS smallest, then HS, the kneels,
+    the unilateral kneels largest), and every drop has Table 6-1's sign."""
+    drop = {}
     for posture in POSTURES:
-        c = movements[posture].contact
-        static_drop[posture] = c.tc_force_n * c.tc_cof_m + c.hg_force_n * c.hg_cof_m
-    squat = max(static_drop["HS"], static_drop["FS"])
-    kneel = (static_drop["DK"], static_drop["PK"])
-    assert static_drop["FS"] < static_drop["HS"] < min(kneel)  # FS smallest (Table 6-1)
-    assert max(kneel) < min(static_drop["DUK"], static_drop["PUK"]) and squat < min(kneel)
+        mv = movements[posture]
+        without, _ = external_knee_flexion(model, mv, mv.wrenches_without_contact)
+        with_, _ = external_knee_flexion(model, mv, mv.wrenches_with_contact)
+        drop[posture] = float(np.mean((without - with_)[interior(mv.phases)]))  # %BW·HT
+    assert all(d > 0 for d in drop.values())  # contact lowers the external knee flexion moment
+    kneel = (drop["DK"], drop["PK"])
+    assert drop["FS"] < drop["HS"] < min(kneel)  # FS smallest (Table 6-1: -2.11 vs -2.77 vs -2.69/-3.40)
+    assert max(kneel) < min(drop["DUK"], drop["PUK"])  # unilateral kneels largest (-5.12, -5.29)
 
 
 def test_walking(model, movements):
