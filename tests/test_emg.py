@@ -206,6 +206,7 @@ def test_muscle_percent_max_and_model_comparison_plot(tmp_path):
         E.compare_model_to_emg(emg, tm, {"m": {"Vastus Lateralis": tm}}, (0.5, 1.5))
 
 
+@pytest.mark.slow
 def test_example_runs(tmp_path, capsys):
     import importlib.util
     from pathlib import Path

@@ -179,6 +179,7 @@ def test_sara_recovers_a_known_knee_axis_and_the_patella_rule_its_centre(hinge):
     assert knee.rms_residual < 3e-3
 
 
+@pytest.mark.slow
 def test_sara_ankle_axis_and_the_heel_toe_rule(hinge):
     """Ankle hinge, externally rotated and tilted (lateral end down), ±15°: axis within 1.5° of
     the true one and of the nonlinear fit; centre within 3 mm of the true axis' point nearest the
@@ -308,6 +309,7 @@ def test_trial_file_knee_and_ankle_axes_on_the_dynamic_trial(hinge, tmp_path):
 GC4 = Path(__file__).resolve().parents[2] / "shared" / "data" / "gc4_jw_gait"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not (GC4 / "jw_ngait_og3.c3d").is_file(), reason="Grand Challenge 4 data (../shared) absent")
 def test_gc4_knee_and_ankle_axes_from_the_gait_trial():
     """Subject JW has no epicondyle or malleolus markers: the gait trial's own motion gives the

@@ -22,12 +22,15 @@ import math
 import random
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hkf import io
 from hkf.errors import HkfError
 from hkf.trial import read_trial_file
+
+pytestmark = pytest.mark.slow  # 1000 examples per reader
 
 FUZZ = settings(
     max_examples=1000, deadline=None, database=None,

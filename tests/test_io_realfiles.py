@@ -106,6 +106,7 @@ def test_gc4_knee_force_csv_in_lbf():
     assert 2.3 < total_bw.max() < 2.6  # README: peak about 2.45 BW
 
 
+@pytest.mark.slow
 @needs[GC4]
 def test_gc4_standing_platforms_carry_body_weight_upward():
     """jw_1legstand1, frames 0-119 (analog samples 0-1199): both feet on the plates.

@@ -45,6 +45,7 @@ def central_difference(m, q, h):
     return out
 
 
+@pytest.mark.slow
 def test_exact_moment_arms_match_central_differences(model):
     q = random_configurations(model, 12, seed=1)
     exact = path_moment_arms(model, q)
@@ -52,6 +53,7 @@ def test_exact_moment_arms_match_central_differences(model):
     assert np.abs(exact - fd).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_exact_moment_arms_with_wrapping_active(male):
     """Deep flexion, where the extensors wrap the femoral sphere."""
     q = random_configurations(male, 8, seed=2, knee_flexion_deg=(125.0, 160.0))
@@ -67,6 +69,7 @@ def test_exact_moment_arms_with_wrapping_active(male):
     assert np.abs(path_moment_arms(male, q) - central_difference(male, q, 1e-6)).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_tendon_excursion_converges_to_exact(male):
     q = random_configurations(male, 4, seed=3)
     exact = path_moment_arms(male, q)

@@ -44,6 +44,7 @@ def check_against_reference(res, f, R_f, tau_f, ub, pcsa, pairs, exponent=3):
         assert (1.15 * a[pairs[:, 1]] - a[pairs[:, 0]]).min() >= -1e-8, tag
 
 
+@pytest.mark.slow
 def test_full_model_frames_match_slsqp(full):
     model, R, tau, ub, res = full
     assert isinstance(res, StaticOptimizationResult)
@@ -52,6 +53,7 @@ def test_full_model_frames_match_slsqp(full):
         check_against_reference(res, f, R[f], tau[f], ub, model[1], model[2])
 
 
+@pytest.mark.slow
 def test_200_varied_problems_match_slsqp():
     """One frame per problem: random subsets of 6–12 partitions, each frame its own moment arms and τ."""
     rng = np.random.default_rng(7)
@@ -76,6 +78,7 @@ def test_solvers_agree_and_cold_start_agrees(full):
         assert (other.iterations >= 1).all()
 
 
+@pytest.mark.slow
 def test_exponent_two_matches_its_slsqp_reference():
     rng = np.random.default_rng(3)
     model = synthetic_muscles(rng)

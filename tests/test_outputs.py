@@ -142,6 +142,7 @@ def _consistent(target: Path, generations: set) -> str | None:
     return generation
 
 
+@pytest.mark.slow
 def test_fault_injection_kills_leave_old_or_new_complete_results(tmp_path):
     """25 writers killed at random times (SIGKILL or SIGTERM) while writing: the target is always
     absent (nothing complete yet) or complete and consistent with its manifest, old or new."""
@@ -194,6 +195,7 @@ def test_two_concurrent_writers_never_mix(tmp_path):
     assert read_manifest(target)["command"].endswith(found)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
 def test_kill_during_hkf_demo_keeps_the_old_results(tmp_path, sig):
     """The real CLI: SIGTERM while `hkf demo` writes leaves the old complete folder, status 143,

@@ -56,6 +56,7 @@ def test_tibial_force_is_compressive_in_a_squat(fs_result):
         assert np.all(c.tibial.compression_bw[static] > 0.5)
 
 
+@pytest.mark.slow
 def test_demo_writes_results_and_summary(tmp_path):
     comparisons = run_demo(tmp_path, rate_hz=8.0, postures=("FS", "PK"), plots=True)
     assert [c.posture for c in comparisons] == ["FS", "PK"]

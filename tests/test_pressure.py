@@ -314,6 +314,7 @@ def test_measured_contacts_skip_absent_regions():
     assert list(out) == ["thigh_calf"]
 
 
+@pytest.mark.slow
 def test_example_runs(tmp_path, capsys):
     import importlib.util
     from pathlib import Path

@@ -110,6 +110,7 @@ def test_impulse_share_of_round_off_moments_is_negligible():
     assert zero.impulse_share.tolist() == [0.0]  # 0/0 reads 0
 
 
+@pytest.mark.slow
 def test_balanced_sets_compared_on_a_synthetic_kneel():
     """Both named sets through the whole trial; unbalanced knee axes are carried by the joint (tibial residual)."""
     from hkf.model import build_model

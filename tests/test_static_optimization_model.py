@@ -124,6 +124,7 @@ def _agree(result, f, a_ref, tau_f, pairs, exponent=3):
         assert 0.85 * a[ref] - 1e-8 <= a[i] <= 1.15 * a[ref] + 1e-8
 
 
+@pytest.mark.slow
 def test_sqp_matches_interior_point_conic_solver(problems):
     checked = 0
     knee = []
@@ -140,6 +141,7 @@ def test_sqp_matches_interior_point_conic_solver(problems):
     assert min(knee) < 1 and max(knee) > 159.9  # spans 0–160°
 
 
+@pytest.mark.slow
 def test_sqp_matches_slsqp_on_some_frames(problems):
     model, q, tau, result = problems[2]
     pairs = activation_pairs(model)

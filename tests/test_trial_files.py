@@ -398,6 +398,7 @@ def test_markers_missing_at_the_start_need_crop(tmp_path, capsys):
 @pytest.mark.parametrize("example, data, n_plates", [
     ("gait2354_walk.toml", GAIT, 1), ("gc6_dm_smooth1.toml", GC6, 1), ("gc6_dm_bouncy5.toml", GC6, 1),
     ("gc4_jw_gait.toml", SHARED / "gc4_jw_gait", 2)])
+@pytest.mark.slow
 def test_example_trials_run_hkf_id(tmp_path, caplog, example, data, n_plates):
     """Every shipped example trial runs `hkf id` on the real exports as they are."""
     if not data.is_dir():

@@ -127,6 +127,7 @@ def cylinder_wrap_mask(m, q):
     return np.array(masks)  # (K, frames)
 
 
+@pytest.mark.slow
 def test_model_moment_arms_are_exact_through_wrapping_transitions(model):
     q = random_configurations(model, 40, seed=11)
     mask = cylinder_wrap_mask(model, q)
@@ -142,6 +143,7 @@ def test_model_moment_arms_are_exact_through_wrapping_transitions(model):
         assert np.abs(exact[:, :, j] + (lp - lm) / (2 * h)).max() < 1e-6, j
 
 
+@pytest.mark.slow
 def test_model_path_length_is_continuous_in_knee_flexion(model):
     """0.05° steps from −10° to 165°: a wrapping element's length changes by < 0.1 mm per step."""
     th = np.linspace(-10.0, 165.0, 3501)
