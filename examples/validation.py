@@ -203,7 +203,7 @@ def knee_alignments(data: Path, balanced: str, sigma: float) -> list[str]:
                 variant.unlink()
             kin = trial.kinematics
             stance = _stance(trial)
-            result = analyse_trial(trial.model, trial.name, kin.time, kin.q, kin.v, kin.a, trial.plates, [],
+            result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates,
                                    methods=kin.methods, specific_tension_n_per_cm2=sigma, balanced=balanced)
             c = result.conditions["no_contact"]
             comp = c.tibial.compression_bw
