@@ -101,3 +101,22 @@ def test_no_import_path_tricks():
     for name, (path, _) in MODULES.items():
         text = path.read_text(encoding="utf-8")
         assert "__path__" not in text and "sys.path" not in text, name
+
+
+def test_only_hkf_coordinates_states_the_coordinate_layout():
+    """The joint table, the q/v offsets, the prismatic names and the rollback constant are written once."""
+    restated = {
+        "rollback constant": "0.03 / math.pi",
+        "prismatic names": '"knee_anterior", "ankle_tx"',
+        "ankle translation names": '"ankle_tx", "ankle_ty", "ankle_tz"',
+        "intermediate links": '"hip_z"',
+        "q offset of the joints": "7 + i",
+        "v offset of the joints": "6 + i",
+        "knee flexion axis": "(0, 0, -1)",
+    }
+    for name, (path, _) in MODULES.items():
+        if name == "hkf.coordinates":
+            continue
+        text = path.read_text(encoding="utf-8")
+        for what, pattern in restated.items():
+            assert pattern not in text, f"{name} restates the {what} ({pattern!r}); use hkf.coordinates"
