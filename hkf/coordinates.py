@@ -30,7 +30,8 @@ import numpy as np
 
 __all__ = [
     "Joint", "JOINTS", "COORDINATES", "ROTATIONAL_COORDINATES", "TRANSLATIONAL_COORDINATES",
-    "KNEE_TRANSLATION", "ANKLE_TRANSLATIONS", "JOINT_SEGMENTS", "JOINT_COORDINATES", "JOINT_ROTATIONS", "JOINT_CENTRE_COORDINATES", "ANKLE_FRAME_JOINT", "FLEXION_SIGN",
+    "KNEE_TRANSLATION", "ANKLE_TRANSLATIONS", "JOINT_SEGMENTS", "JOINT_COORDINATES", "JOINT_ROTATIONS",
+    "JOINT_CENTRE_COORDINATES", "ANKLE_FRAME_JOINT", "FLEXION_SIGN",
     "BODY_LINKS", "PELVIS_COORDINATES", "PELVIS_Q_LABELS", "NQ", "NV", "Q_INDEX", "V_INDEX",
     "KNEE_ANTERIOR_PER_RAD", "apply_knee_rollback", "as_configurations",
 ]
@@ -84,16 +85,17 @@ JOINTS = (
 COORDINATES = tuple(j.name for j in JOINTS)
 ROTATIONAL_COORDINATES = tuple(j.name for j in JOINTS if j.kind == "revolute")  # rad
 TRANSLATIONAL_COORDINATES = tuple(j.name for j in JOINTS if j.kind == "prismatic")  # m
-#: The knee translation prescribed by the rollback law.
-KNEE_TRANSLATION = "knee_anterior"
-#: The ankle translations that absorb the measured chain's mismatch (nominally 0), tibia axes.
-ANKLE_TRANSLATIONS = ("ankle_tx", "ankle_ty", "ankle_tz")
 #: Joint → (proximal body, distal body).
 JOINT_SEGMENTS = {"hip": ("pelvis", "femur"), "knee": ("femur", "tibia"), "ankle": ("tibia", "foot")}
 #: Joint → all its coordinates, q/v order.
 JOINT_COORDINATES = {joint: tuple(c for c in COORDINATES if c.startswith(joint + "_")) for joint in JOINT_SEGMENTS}
 #: Joint → its rotations in Z-X-Y Cardan order (flexion, adduction, rotation) of proximal→distal body.
-JOINT_ROTATIONS = {joint: tuple(c for c in names if c in ROTATIONAL_COORDINATES) for joint, names in JOINT_COORDINATES.items()}
+JOINT_ROTATIONS = {joint: tuple(c for c in names if c in ROTATIONAL_COORDINATES)
+                   for joint, names in JOINT_COORDINATES.items()}
+#: The knee translation (knee_anterior), prescribed by the rollback law.
+(KNEE_TRANSLATION,) = (c for c in JOINT_COORDINATES["knee"] if c in TRANSLATIONAL_COORDINATES)
+#: The ankle translations (tibia axes) that absorb the measured chain's mismatch (nominally 0).
+ANKLE_TRANSLATIONS = tuple(c for c in JOINT_COORDINATES["ankle"] if c in TRANSLATIONAL_COORDINATES)
 #: Joint → the coordinate whose joint placement is the joint centre (in the proximal body frame).
 JOINT_CENTRE_COORDINATES = {"hip": "hip_flexion", "knee": "knee_flexion", "ankle": "ankle_tx"}
 #: The joint whose placement may turn the ankle rotations' frame in the tibia (a subject's tibial
