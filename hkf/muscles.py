@@ -327,13 +327,13 @@ class Geometry:
     knee_point_m : (F, n, 3) where each knee-crossing element pulls the shank
         (tibia frame, from the tibia origin), m; zero for elements that do not
         cross the knee (:func:`knee_crossing_lines`).
-    knee_force : (F, n, 3) that pull per N of element tension, tibia frame (N/N).
+    knee_force_per_n : (F, n, 3) that pull per N of element tension, tibia frame (N/N).
     """
 
     lengths_m: np.ndarray
     moment_arms_m: np.ndarray
     knee_point_m: np.ndarray
-    knee_force: np.ndarray
+    knee_force_per_n: np.ndarray
 
 
 def muscle_geometry(model: HkfModel, q: np.ndarray, *, chunk_frames: int = GEOMETRY_CHUNK_FRAMES) -> Geometry:
@@ -406,11 +406,11 @@ def knee_crossing_lines(model: HkfModel, q: np.ndarray) -> tuple[np.ndarray, np.
     -------
     point_m (frames, elements, 3), force (frames, elements, 3): in the tibia
     frame, points relative to the tibia origin (m), forces per N of element
-    tension (N/N); :attr:`Geometry.knee_point_m` and :attr:`Geometry.knee_force`
+    tension (N/N); :attr:`Geometry.knee_point_m` and :attr:`Geometry.knee_force_per_n`
     of :func:`muscle_geometry`.
     """
     geometry = muscle_geometry(model, q)
-    return geometry.knee_point_m, geometry.knee_force
+    return geometry.knee_point_m, geometry.knee_force_per_n
 
 
 def _chunked_arms(model: HkfModel, q: np.ndarray, through_tendon: bool) -> np.ndarray:

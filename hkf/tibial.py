@@ -97,7 +97,7 @@ def tibial_contact_force(
         raise ValueError(f"muscle_forces_n has non-finite values in frame(s) {bad[:10].tolist()}")
 
     geometry = muscle_geometry(model, q) if geometry is None else geometry
-    point, force_per_n = geometry.knee_point_m, geometry.knee_force  # tibia frame
+    point, force_per_n = geometry.knee_point_m, geometry.knee_force_per_n  # tibia frame
     per_muscle = forces[:, :, None] * force_per_n  # (F, n, 3) force of each muscle on the shank
     muscle_force = per_muscle.sum(1)
     contact = knee_loads.knee.force - muscle_force

@@ -254,10 +254,10 @@ def test_geometry_pass_does_not_depend_on_the_chunking(male):
     q = random_configurations(male, 11, seed=5)
     whole = muscle_geometry(male, q)
     assert whole.lengths_m.shape == (11, 161) and whole.moment_arms_m.shape == (11, 161, 19)
-    assert whole.knee_point_m.shape == whole.knee_force.shape == (11, 161, 3)
+    assert whole.knee_point_m.shape == whole.knee_force_per_n.shape == (11, 161, 3)
     for chunk in (1, 4):
         part = muscle_geometry(male, q, chunk_frames=chunk)
-        for name in ("lengths_m", "moment_arms_m", "knee_point_m", "knee_force"):
+        for name in ("lengths_m", "moment_arms_m", "knee_point_m", "knee_force_per_n"):
             np.testing.assert_array_equal(getattr(part, name), getattr(whole, name), err_msg=name)
     np.testing.assert_allclose(whole.lengths_m, element_lengths(male, q), rtol=1e-14, atol=0)
     np.testing.assert_array_equal(whole.moment_arms_m, moment_arms(male, q))
