@@ -158,6 +158,32 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_batch(args) -> int:
+    from tqdm import tqdm
+
+    from .cohort import read_study, run_study
+
+    study = read_study(args.study)
+    where = f"Dask scheduler {args.scheduler or study.scheduler}" if (args.scheduler or study.scheduler) else (
+        f"{args.workers or study.workers or 'all'} local cores")
+    print(f"hkf batch: {study.name}, {len(study.jobs)} jobs ({args.study}) on {where} -> {args.output}")
+    with tqdm(total=len(study.jobs), unit="job", disable=not sys.stderr.isatty()) as bar:
+        def progress(outcome):
+            bar.set_postfix_str(f"{outcome.job.folder}: {outcome.status}")
+            bar.update()
+
+        result = run_study(study, args.output, workers=args.workers, scheduler=args.scheduler or None,
+                           resume=not args.no_resume, plots=args.plots, progress=progress)
+    counts = {s: sum(o.status == s for o in result.outcomes) for s in ("done", "skipped", "failed")}
+    print(f"  {counts['done']} done, {counts['skipped']} skipped (finished before), {counts['failed']} failed")
+    for o in result.failed:
+        print(f"  FAILED {o.job.folder}: {o.error}")
+    for path in (result.table, result.summary_csv, result.summary_md, result.plot):
+        if path is not None:
+            print(f"wrote {path}")
+    return 1 if result.failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hkf", description="High knee flexion musculoskeletal model (Kingston 2019).")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
@@ -192,6 +218,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("batch", help="a study (subjects x trials) in parallel into one cohort table",
+                       description="Run every subject x movement of a study file (docs/trial_files.md) in "
+                                   "parallel: all local cores by default, or a Dask distributed cluster. "
+                                   "Each job writes OUT/<subject>/<trial>/ atomically; a rerun skips finished "
+                                   "jobs. Writes OUT/cohort.csv (one row per subject x trial x condition x "
+                                   "frame) and OUT/cohort_summary.{csv,md,png}. Exit status 1 if a job failed.")
+    p.add_argument("study", help="study file (TOML)")
+    p.add_argument("-o", "--output", required=True, help="output folder (jobs in OUT/<subject>/<trial>/)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the study's, 0 = all cores)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://HOST:8786): run on that cluster")
+    p.add_argument("--no-resume", action="store_true", help="rerun jobs that finished in an earlier run")
+    p.add_argument("--plots", action="store_true", help="also write each trial's PNG plot")
+    p.set_defaults(func=cmd_batch)
     return parser
 
 

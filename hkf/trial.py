@@ -170,6 +170,7 @@ _KINDS = {
                   and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v),
                   "an array of 3 numbers [x, y, z] (m)"),
     "string or table": (lambda v: isinstance(v, (str, dict)), "a method name or an inline table"),
+    "strings": (lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v), "an array of strings"),
 }
 
 
@@ -183,33 +184,36 @@ def _describe(value) -> str:
     return f"{kind} {text}".strip()
 
 
-def _check_table(table: dict, schema_key: str, where: str) -> None:
-    """Refuse unknown keys (naming the nearest valid one) and values of the wrong TOML type."""
-    allowed = TRIAL_SCHEMA[schema_key]
+def check_table(table: dict, allowed: dict, where: str, error: type[HkfError] = TrialError) -> None:
+    """Refuse unknown keys of a TOML table (naming the nearest valid one) and values of the wrong TOML type.
+
+    ``allowed`` maps key → kind (a key of :data:`_KINDS`; "*" stands for any key), as the tables of
+    :data:`TRIAL_SCHEMA` do; ``error`` is the :class:`~hkf.errors.HkfError` raised (TrialError by default).
+    """
     for key, value in table.items():
         kind = allowed.get(key, allowed.get("*"))
         if kind is None:
             near = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
             hint = f"did you mean '{near[0]}'? " if near else ""
-            raise TrialError(f"{where}: unknown key '{key}'; {hint}(valid: {', '.join(allowed)})")
+            raise error(f"{where}: unknown key '{key}'; {hint}(valid: {', '.join(allowed)})")
         ok, expected = _KINDS[kind]
         if not ok(value):
-            raise TrialError(f"{where} {key}: expected {expected}, got {_describe(value)}")
+            raise error(f"{where} {key}: expected {expected}, got {_describe(value)}")
 
 
 def _validate(doc: dict, where: str) -> None:
     """Check every table of a trial document against :data:`TRIAL_SCHEMA` (keys and TOML types)."""
-    _check_table(doc, "", where)
+    check_table(doc, TRIAL_SCHEMA[""], where)
     for name in ("subject", "markers", "contact", "options"):
         if name in doc:
-            _check_table(doc[name], name, f"{where} [{name}]")
+            check_table(doc[name], TRIAL_SCHEMA[name], f"{where} [{name}]")
     for sub in ("anthropometrics", "landmarks"):
         if sub in doc.get("subject", {}):
-            _check_table(doc["subject"][sub], f"subject.{sub}", f"{where} [subject.{sub}]")
+            check_table(doc["subject"][sub], TRIAL_SCHEMA[f"subject.{sub}"], f"{where} [subject.{sub}]")
     for i, plate in enumerate(doc.get("force_plates", [])):
-        _check_table(plate, "force_plates", f"{where} [[force_plates]] #{i + 1}")
+        check_table(plate, TRIAL_SCHEMA["force_plates"], f"{where} [[force_plates]] #{i + 1}")
     for i, entry in enumerate(doc.get("contact", {}).get("measured", [])):
-        _check_table(entry, "contact.measured", f"{where} [[contact.measured]] #{i + 1}")
+        check_table(entry, TRIAL_SCHEMA["contact.measured"], f"{where} [[contact.measured]] #{i + 1}")
 
 
 @dataclass
