@@ -66,6 +66,8 @@ def cmd_demo(args) -> int:
 
     start = time.perf_counter()
     out = check_target(args.output, overwrite=args.overwrite)
+    if args.contact_uncertainty is not None and args.contact_uncertainty < 0:
+        raise HkfError(f"--contact-uncertainty {args.contact_uncertainty}: give a number of draws >= 0")
     if not args.rate > 0:
         raise HkfError(f"--rate {args.rate:g}: the sampling rate of the synthetic movements must be > 0 Hz")
     try:  # the shortest phase must get enough frames at this rate: say so before writing anything
@@ -74,7 +76,8 @@ def cmd_demo(args) -> int:
         raise HkfError(f"--rate {args.rate:g} Hz is too low for the synthetic movements: {exc}") from None
     print(f"hkf demo: generic {args.sex}, six SYNTHETIC high-flexion postures, with and without contact -> {out}")
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
-        run_demo(tmp, sex=args.sex, rate_hz=args.rate, progress=lambda m: print("  " + m, flush=True),
+        draws = {} if args.contact_uncertainty is None else {"contact_uncertainty": args.contact_uncertainty}
+        run_demo(tmp, sex=args.sex, rate_hz=args.rate, progress=lambda m: print("  " + m, flush=True), **draws,
                  plots=not args.no_plots)
     print()
     print((out / "summary.md").read_text(encoding="utf-8"))
@@ -145,8 +148,27 @@ def cmd_run(args) -> int:
                            posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
                            specific_tension_n_per_cm2=sigma, progress=lambda m: print("  " + m, flush=True))
     rows = summarise(result)
+    bands = None
+    if args.contact_uncertainty:
+        from .errors import HkfError
+        from .trial import trial_normative_contact
+        from .uncertainty import contact_uncertainty
+
+        contact = trial_normative_contact(trial)
+        if contact is None:
+            raise HkfError(f"{args.trial}: --contact-uncertainty samples normative contact; this trial's "
+                           f"[contact] source is {trial.contact.get('source', 'none')!r}")
+        print(f"  contact uncertainty: {args.contact_uncertainty} draws of the normative {contact.posture} contact")
+        bands = contact_uncertainty(trial.model, kin, wrenches=trial.plates, contact=contact,
+                                    n_samples=args.contact_uncertainty, geometry=result.geometry,
+                                    specific_tension_n_per_cm2=sigma)
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
         paths = write_trial(result, tmp) + [write_summary(rows, tmp / f"{trial.name}_summary.csv")]
+        if bands is not None:
+            from .uncertainty import write_bands
+
+            paths.append(write_bands(bands, kin.time_s, tmp / f"{trial.name}_contact_bands.csv",
+                                     name=f"{trial.name}_contact_bands"))
     for path in paths:
         print(f"wrote {out / path.relative_to(tmp)}")
     print(f"  tibial force: {rows[0].tibial_force_convention}")
@@ -155,6 +177,11 @@ def cmd_run(args) -> int:
               f"{r.averaged_over} mean COMP {r.comp_bw:5.2f}  AP {r.ap_bw:+5.2f}  ML {r.ml_bw:+5.2f} BW  "
               f"peak COMP {r.peak_comp_bw:5.2f} BW  "
               f"infeasible {r.infeasible_frames}/{r.frames}")
+    if bands is not None:
+        mask = phases.mask("static") if phases is not None else slice(None)
+        lo, hi = bands.mean_band(mask)["compression_bw"]
+        print(f"  contact  {rows[0].averaged_over} mean COMP {bands.percentiles[0]:g}-{bands.percentiles[1]:g} % "
+              f"band over {bands.n_samples} draws: {lo:5.2f}-{hi:5.2f} BW")
     return 0
 
 
@@ -209,6 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("trial", help="trial description (see hkf.trial)")
     p.add_argument("-o", "--output", required=True, help="output folder (replaced as a whole)")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
+    p.add_argument("--contact-uncertainty", type=int, default=0, metavar="N",
+                   help="for normative contact: N draws of its Table 3-2 inputs give 5th-95th percentile "
+                        "tibial-force bands (NAME_contact_bands.csv and the printout; default 0: none)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("demo", help="six synthetic postures of a generic subject, with and without contact")
@@ -216,6 +246,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sex", default="male", choices=("male", "female"), help="generic subject (de Leva means)")
     p.add_argument("--rate", type=float, default=50.0, help="sampling rate of the synthetic movements, Hz")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--contact-uncertainty", type=int, default=None, metavar="N",
+                   help="draws of the normative contact (Table 3-2 means and SDs) for the 5th-95th percentile "
+                        "tibial-force bands in the summary and NAME_contact_bands.csv (default "
+                        "hkf.demo.DEMO_CONTACT_DRAWS; 0: none)")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
     p.set_defaults(func=cmd_demo)
 

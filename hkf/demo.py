@@ -19,9 +19,14 @@ from .movements import synthetic_movement
 from .muscle_forces import DEFAULT_BALANCED
 from .optimization import ReserveReport
 from .study import ConditionSummary, analyse_trial, summarise, thesis_table_6_1, thesis_table_6_2, write_summary, write_trial
+from .uncertainty import contact_uncertainty as contact_uncertainty_bands
+from .uncertainty import write_bands
 from .urdf_gen.urdf import write_model
 
 log = logging.getLogger(__name__)
+
+#: Contact draws per posture in the demo (its summary reports the 5th–95th percentile band).
+DEMO_CONTACT_DRAWS = 10
 
 
 @dataclass
@@ -38,15 +43,20 @@ class PostureComparison:
     hip_moment_change_max_nm: float  # |Δ hip generalized forces|, must be round-off
     no_contact_reserves: ReserveReport
     contact_reserves: ReserveReport
+    contact_bands: dict | None = None  # static-phase mean band over contact draws (ContactBands.mean_band), BW
+    contact_draws: int = 0
 
 
 def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, postures=POSTURES, progress=None,
-             plots: bool = True, balanced=DEFAULT_BALANCED) -> list[PostureComparison]:
+             plots: bool = True, balanced=DEFAULT_BALANCED, contact_uncertainty: int = DEMO_CONTACT_DRAWS,
+             seed: int = 0) -> list[PostureComparison]:
     """Run the six-posture study and write its outputs to ``out_dir``.
 
     ``progress(message)`` is called before each posture (the CLI prints it);
     ``balanced`` is the set of muscle-balanced coordinates
-    (:func:`~hkf.muscle_forces.static_optimization`).
+    (:func:`~hkf.muscle_forces.static_optimization`); ``contact_uncertainty`` draws of the
+    normative contact (:func:`hkf.uncertainty.contact_uncertainty`, 0 for none) give each posture's
+    5th–95th percentile tibial-force band, per frame (``NAME_contact_bands.csv``) and in the summary.
     """
     out = Path(out_dir)
     model = build_model(sex=sex)
@@ -61,6 +71,13 @@ def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, p
                                posture=posture, phases=mv.phases, synthetic=True, balanced=balanced)
         write_trial(result, out, plots=plots)
         no, yes = summarise(result)
+        bands = None
+        if contact_uncertainty:
+            drawn = contact_uncertainty_bands(model, mv, wrenches=mv.wrenches_without_contact, contact=mv.contact,
+                                              n_samples=contact_uncertainty, seed=seed, geometry=result.geometry,
+                                              balanced=balanced)
+            write_bands(drawn, mv.time_s, out / f"{mv.name}_contact_bands.csv", name=f"{mv.name}_contact_bands")
+            bands = drawn.mean_band(mv.phases.mask("static"))
         rows += [no, yes]
         hip_change = abs(result.conditions["contact"].loads.hip.generalized
                          - result.conditions["no_contact"].loads.hip.generalized).max()
@@ -69,6 +86,7 @@ def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, p
             yes.peak_external_knee_flexion_bwht - no.peak_external_knee_flexion_bwht,
             t61[(posture, "flexion")], t62[(posture, "no_contact")], t62[(posture, "contact")], float(hip_change),
             result.conditions["no_contact"].muscles.reserves, result.conditions["contact"].muscles.reserves,
+            bands, contact_uncertainty,
         ))
     write_summary(rows, out / "summary.csv")
     (out / "summary.md").write_text(format_comparison(comparisons), encoding="utf-8")
@@ -122,6 +140,22 @@ def format_comparison(comparisons: list[PostureComparison]) -> str:
                 cells += [f"{value:.2f}", f"{ref[f'{key}_bw_mean']:.2f} ({ref[f'{key}_bw_sd']:.2f})", _within(value, ref, key)]
             lines.append(f"| {c.posture} | {s.condition} | " + " | ".join(cells) + f" | {s.peak_comp_bw:.2f} | "
                          f"{s.infeasible_frames}/{s.frames} ({100 * s.reserve_frame_share:.0f} %) |")
+    banded = [c for c in comparisons if c.contact_bands]
+    if banded:
+        lines += [
+            "",
+            f"Contact uncertainty: static-phase mean tibial force with contact over {banded[0].contact_draws} draws "
+            "of the normative contact (Table 3-2 forces log-normal, centres of force and onset normal, from their "
+            "means and SDs; hkf.uncertainty), 5th–95th percentile, BW; AP and ML in the thesis' convention as above.",
+            "",
+            "| posture | COMP (nominal) | COMP band | AP band | ML band |",
+            "|---|---|---|---|---|",
+        ]
+        for c in banded:
+            b = c.contact_bands
+            ap, ml = sorted(-x for x in b["ap_shear_bw"]), sorted(-x for x in b["ml_shear_bw"])
+            lines.append(f"| {c.posture} | {c.contact.comp_bw:.2f} | {b['compression_bw'][0]:.2f}–{b['compression_bw'][1]:.2f} "
+                         f"| {ap[0]:+.2f}…{ap[1]:+.2f} | {ml[0]:+.2f}…{ml[1]:+.2f} |")
     if comparisons:
         first = comparisons[0].no_contact_reserves
         coords = first.coordinates

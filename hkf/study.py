@@ -27,7 +27,7 @@ from .modeldata import number, read_table
 from .movements import Phases
 from .muscle_forces import MuscleForces, static_optimization
 from .motion import Motion
-from .muscles import muscle_geometry
+from .muscles import Geometry, muscle_geometry
 from .optimization import ReserveReport
 from .tibial import SHEAR_CONVENTION, TibialContactForce, tibial_contact_force
 
@@ -60,6 +60,8 @@ class TrialResult:
     model : the subject's model.
     methods : how the motion was made (joint centres, filter, ...: ``ModelKinematics.methods``),
         written to the STO headers as ``hkf_<key>=...``.
+    geometry : the motion's :class:`~hkf.muscles.Geometry` (both conditions used it; reuse it,
+        e.g. for :func:`hkf.uncertainty.contact_uncertainty`).
     """
 
     name: str
@@ -70,6 +72,7 @@ class TrialResult:
     synthetic: bool
     model: HkfModel
     methods: dict = field(default_factory=dict)
+    geometry: Geometry | None = field(default=None, repr=False)  # the motion's muscle geometry, shared by its runs
 
 
 def analyse_trial(
@@ -124,7 +127,7 @@ def analyse_trial(
         if not forces.solution.feasible.all():
             log.warning("%s (%s): frames need reserve actuators (muscles too weak at σ = %g N/cm²)\n%s",
                         name, condition, specific_tension_n_per_cm2, forces.reserves.table())
-    return TrialResult(name, posture, motion, phases, conditions, synthetic, model, dict(methods or {}))
+    return TrialResult(name, posture, motion, phases, conditions, synthetic, model, dict(methods or {}), geometry)
 
 
 @dataclass

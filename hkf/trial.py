@@ -697,6 +697,18 @@ def load_trial(path: str | Path) -> TrialInputs:
                        options, str(path))
 
 
+def trial_normative_contact(trial: TrialInputs):
+    """The :class:`~hkf.contact.NormativeContact` of a trial whose ``[contact] source`` is "normative", else None."""
+    c, where = trial.contact, f"{trial.source} [contact]"
+    if c.get("source", "none") != "normative":
+        return None
+    try:
+        posture = check_posture(_require(c, "posture", where))
+    except ValueError as exc:
+        raise TrialError(f"{where}: {exc}") from None
+    return normative_contact(trial.model, posture, dataset=c.get("dataset", "thigh_sensor"))
+
+
 def trial_contact_pairs(trial: TrialInputs, ascent: np.ndarray | None = None) -> list:
     """Intersegmental pairs of the trial's ``[contact]`` source (empty for "none")."""
     c, where = trial.contact, f"{trial.source} [contact]"
@@ -705,11 +717,7 @@ def trial_contact_pairs(trial: TrialInputs, ascent: np.ndarray | None = None) ->
     if source == "none":
         return []
     if source == "normative":
-        try:
-            posture = check_posture(_require(c, "posture", where))
-        except ValueError as exc:
-            raise TrialError(f"{where}: {exc}") from None
-        return normative_contact(trial.model, posture, dataset=c.get("dataset", "thigh_sensor")).pairs(trial.model, q)
+        return trial_normative_contact(trial).pairs(trial.model, q)
     entries = _require(c, "measured", where)
     base = Path(trial.source).parent
     pairs = []

@@ -8,7 +8,7 @@ import pytest
 
 from hkf.cli import main
 from hkf.demo import run_demo
-from hkf.io import read_sto, read_trc
+from hkf.io import read_csv, read_sto, read_trc
 from hkf.model import build_model
 from hkf.movements import synthetic_movement
 from hkf.outputs import verify_manifest
@@ -81,6 +81,13 @@ def test_demo_writes_results_and_summary(tmp_path):
     assert sto.header["hkf_balanced"] == "hip_flexion,hip_adduction,hip_rotation,knee_flexion,ankle_flexion,ankle_adduction"
     with open(tmp_path / "summary.csv", newline="") as f:
         assert all(row["tibial_force_convention"].startswith("femur-on-tibia") for row in csv.DictReader(f))
+    # contact uncertainty: per-frame bands and, in the summary, the static-phase band of each posture
+    bands = read_csv(tmp_path / "synthetic_FS_male_contact_bands.csv")
+    lo, hi = bands.column("tibial_compression_bw_p5"), bands.column("tibial_compression_bw_p95")
+    assert np.all(lo <= hi) and bands.header["hkf_contact_draws"] == "10"
+    row = next(line for line in text.splitlines() if line.startswith("| FS | ") and "–" in line.split("|")[3])
+    band = comparisons[0].contact_bands["compression_bw"]
+    assert row.split("|")[3].strip() == f"{band[0]:.2f}–{band[1]:.2f}"
 
 
 def _walk_trial(tmp_path, **changes):
