@@ -167,8 +167,7 @@ def cmd_run(args) -> int:
         if bands is not None:
             from .uncertainty import write_bands
 
-            paths.append(write_bands(bands, kin.time_s, tmp / f"{trial.name}_contact_bands.csv",
-                                     name=f"{trial.name}_contact_bands"))
+            paths += write_bands(bands, kin.time_s, tmp / f"{trial.name}_contact_bands", name=f"{trial.name}_contact_bands")
     for path in paths:
         print(f"wrote {out / path.relative_to(tmp)}")
     print(f"  tibial force: {rows[0].tibial_force_convention}")
@@ -238,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help=overwrite)
     p.add_argument("--contact-uncertainty", type=int, default=0, metavar="N",
                    help="for normative contact: N draws of its Table 3-2 inputs give 5th-95th percentile "
-                        "tibial-force bands (NAME_contact_bands.csv and the printout; default 0: none)")
+                        "tibial-force bands (NAME_contact_bands.sto/.csv and the printout; default 0: none)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("demo", help="six synthetic postures of a generic subject, with and without contact")
@@ -248,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--contact-uncertainty", type=int, default=None, metavar="N",
                    help="draws of the normative contact (Table 3-2 means and SDs) for the 5th-95th percentile "
-                        "tibial-force bands in the summary and NAME_contact_bands.csv (default "
+                        "tibial-force bands in the summary and NAME_contact_bands.sto/.csv (default "
                         "hkf.demo.DEMO_CONTACT_DRAWS; 0: none)")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
     p.set_defaults(func=cmd_demo)

@@ -56,7 +56,7 @@ def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, p
     ``balanced`` is the set of muscle-balanced coordinates
     (:func:`~hkf.muscle_forces.static_optimization`); ``contact_uncertainty`` draws of the
     normative contact (:func:`hkf.uncertainty.contact_uncertainty`, 0 for none) give each posture's
-    5th–95th percentile tibial-force band, per frame (``NAME_contact_bands.csv``) and in the summary.
+    5th–95th percentile tibial-force band, per frame (``NAME_contact_bands.sto`` / ``.csv``) and in the summary.
     """
     out = Path(out_dir)
     model = build_model(sex=sex)
@@ -76,7 +76,7 @@ def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, p
             drawn = contact_uncertainty_bands(model, mv, wrenches=mv.wrenches_without_contact, contact=mv.contact,
                                               n_samples=contact_uncertainty, seed=seed, geometry=result.geometry,
                                               balanced=balanced)
-            write_bands(drawn, mv.time_s, out / f"{mv.name}_contact_bands.csv", name=f"{mv.name}_contact_bands")
+            write_bands(drawn, mv.time_s, out / f"{mv.name}_contact_bands", name=f"{mv.name}_contact_bands")
             bands = drawn.mean_band(mv.phases.mask("static"))
         rows += [no, yes]
         hip_change = abs(result.conditions["contact"].loads.hip.generalized

@@ -165,10 +165,13 @@ def contact_uncertainty(model, motion, *, wrenches: list, contact: NormativeCont
                         comp, ap, ml, contacts, reserve_frames)
 
 
-def write_bands(bands: ContactBands, time_s: np.ndarray, path, *, name: str = "contact_bands"):
-    """Per-frame bands as a CSV (:func:`hkf.io.write_csv`): time (s), then the lower and upper percentile
-    of compression, AP and ML shear (BW, hkf convention); the header states the draws and convention."""
-    from .io import TimeSeries, write_csv
+def write_bands(bands: ContactBands, time_s: np.ndarray, stem, *, name: str = "contact_bands") -> list:
+    """Per-frame bands as ``STEM.sto`` (its header states the draws, the sampling and the tibial-force
+    convention) and ``STEM.csv``: time (s), then the lower and upper percentile of compression, AP and
+    ML shear (BW, hkf convention). Returns both paths."""
+    from pathlib import Path
+
+    from .io import TimeSeries, write_csv, write_sto
 
     lo, hi = (f"p{p:g}" for p in bands.percentiles)
     labels, cols = [], []
@@ -180,6 +183,7 @@ def write_bands(bands: ContactBands, time_s: np.ndarray, path, *, name: str = "c
     rate = 1.0 / float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
     header = {"hkf_contact_draws": str(bands.n_samples), "hkf_tibial_force_convention": bands.tibial_force_convention,
               "hkf_contact_sampling": "Table 3-2: forces log-normal, CoF and onset normal (hkf.uncertainty)"}
-    return write_csv(path, TimeSeries(time_s=time_s, labels=tuple(labels), data=np.column_stack(cols), rate_hz=rate,
-                                      units=("BW",) * len(labels), in_degrees=False, header=header, name=name,
-                                      source="hkf (SYNTHETIC input)"))
+    series = TimeSeries(time_s=time_s, labels=tuple(labels), data=np.column_stack(cols), rate_hz=rate,
+                        units=("BW",) * len(labels), in_degrees=False, header=header, name=name, source="hkf")
+    stem = Path(stem)
+    return [write_sto(stem.with_name(stem.name + ".sto"), series), write_csv(stem.with_name(stem.name + ".csv"), series)]

@@ -8,7 +8,7 @@ import pytest
 
 from hkf.cli import main
 from hkf.demo import run_demo
-from hkf.io import read_csv, read_sto, read_trc
+from hkf.io import read_sto, read_trc
 from hkf.model import build_model
 from hkf.movements import synthetic_movement
 from hkf.outputs import verify_manifest
@@ -82,7 +82,7 @@ def test_demo_writes_results_and_summary(tmp_path):
     with open(tmp_path / "summary.csv", newline="") as f:
         assert all(row["tibial_force_convention"].startswith("femur-on-tibia") for row in csv.DictReader(f))
     # contact uncertainty: per-frame bands and, in the summary, the static-phase band of each posture
-    bands = read_csv(tmp_path / "synthetic_FS_male_contact_bands.csv")
+    bands = read_sto(tmp_path / "synthetic_FS_male_contact_bands.sto")
     lo, hi = bands.column("tibial_compression_bw_p5"), bands.column("tibial_compression_bw_p95")
     assert np.all(lo <= hi) and bands.header["hkf_contact_draws"] == "10"
     row = next(line for line in text.splitlines() if line.startswith("| FS | ") and "–" in line.split("|")[3])

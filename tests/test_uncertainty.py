@@ -10,7 +10,7 @@ import pytest
 
 from hkf.cli import main
 from hkf.contact import load_contact_norms, normative_contact
-from hkf.io import read_csv
+from hkf.io import read_sto
 from hkf.model import build_model
 from hkf.movements import synthetic_movement
 from hkf.study import analyse_trial
@@ -75,18 +75,27 @@ def test_bands_are_ordered_and_widen_with_contact(model):
     assert lo < hi
 
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "opensim_gait2354_subject01"
+ROOT = Path(__file__).resolve().parents[1]
+WALK = ROOT / "examples" / "trials" / "gait2354_walk.toml"
+DATA = ROOT.parent / "shared" / "data" / "opensim_gait2354_subject01"
+
+
+def _walk_with(tmp_path: Path, contact: str) -> Path:
+    """The shipped Gait2354 trial file with another [contact] table, written to tmp_path (paths made absolute)."""
+    text = WALK.read_text(encoding="utf-8").replace('"../', f'"{WALK.parent}/../')
+    head, _ = text.split("[contact]")
+    path = tmp_path / f"walk_{len(list(tmp_path.glob('*.toml')))}.toml"
+    path.write_text(head + "[contact]\n" + contact + "\n", encoding="utf-8")
+    return path
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
 def test_hkf_run_contact_uncertainty_needs_normative_contact(tmp_path, capsys):
-    from test_pipeline import _walk_trial
-
-    trial = _walk_trial(tmp_path, contact='source = "normative"\nposture = "FS"')
-    assert main(["run", str(trial), "-o", str(tmp_path / "out"), "--contact-uncertainty", "3"]) == 0
-    bands = read_csv(tmp_path / "out" / "walk_contact_bands.csv")
+    normative = _walk_with(tmp_path, 'source = "normative"\nposture = "FS"')
+    assert main(["run", str(normative), "-o", str(tmp_path / "out"), "--contact-uncertainty", "3"]) == 0
+    bands = read_sto(tmp_path / "out" / "subject01_walk1_contact_bands.sto")
     assert bands.header["hkf_contact_draws"] == "3" and "band over 3 draws" in capsys.readouterr().out
-    plain = _walk_trial(tmp_path / "plain" if (tmp_path / "plain").mkdir() is None else tmp_path)
+    plain = _walk_with(tmp_path, 'source = "none"')
     assert main(["run", str(plain), "-o", str(tmp_path / "out2"), "--contact-uncertainty", "3"]) == 2
     assert "samples normative contact" in capsys.readouterr().err
     assert not (tmp_path / "out2").exists()
