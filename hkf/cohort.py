@@ -45,6 +45,8 @@ import json
 import logging
 import multiprocessing
 import os
+import resource
+import time
 import tomllib
 import traceback
 from contextlib import contextmanager
@@ -121,6 +123,8 @@ class JobOutcome:
     status: str
     error: str = ""
     summaries: list = field(default_factory=list)  # ConditionSummary fields as dicts
+    seconds: float = 0.0  # wall time of the job in its worker, s
+    peak_rss_mb: float = 0.0  # the worker process's peak resident memory when the job ended, MB
 
 
 @dataclass
@@ -286,6 +290,7 @@ def run_job(job: Job, out_dir: str, plots: bool = False, resume: bool = True) ->
     folder = Path(out_dir) / job.folder
     if resume and _finished(folder, job):
         return JobOutcome(job, "skipped")
+    start = time.perf_counter()
     try:
         result = _analyse(job)
         summaries = summarise(result)
@@ -299,8 +304,14 @@ def run_job(job: Job, out_dir: str, plots: bool = False, resume: bool = True) ->
         raise
     except Exception as exc:  # noqa: BLE001 - one failing trial must not stop the study; it is reported
         log.debug("job %s failed:\n%s", job.folder, traceback.format_exc())
-        return JobOutcome(job, "failed", f"{type(exc).__name__}: {exc}".splitlines()[0])
-    return JobOutcome(job, "done", summaries=[asdict(s) for s in summaries])
+        error = f"{type(exc).__name__}: {exc}".splitlines()[0]
+        return JobOutcome(job, "failed", error, [], time.perf_counter() - start, _peak_rss_mb())
+    return JobOutcome(job, "done", [asdict(s) for s in summaries], time.perf_counter() - start, _peak_rss_mb())
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory of this process so far, MB (Linux reports ru_maxrss in kB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 @contextmanager

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hkf.modeldata import load_donor_model
+from hkf.cohort import STUDY_SCHEMA, read_study
 from hkf.trial import TRIAL_SCHEMA, read_trial_file
 from hkf.urdf_gen.build import build_model_spec
 from hkf.urdf_gen.subject import ANTHROPOMETRIC_KEYS, SUBJECT_KEYS, Subject
@@ -34,6 +35,18 @@ def _documented_keys() -> set[str]:
 def test_every_trial_key_is_documented(table):
     missing = sorted(k for k in TRIAL_SCHEMA[table] if k != "*" and k not in _documented_keys())
     assert not missing, f"docs/trial_files.md does not document [{table or 'top level'}] keys {missing}"
+
+
+@pytest.mark.parametrize("table", sorted(STUDY_SCHEMA))
+def test_every_study_key_is_documented(table):
+    missing = sorted(k for k in STUDY_SCHEMA[table] if k not in _documented_keys())
+    assert not missing, f"docs/trial_files.md does not document study [{table or 'top level'}] keys {missing}"
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "examples" / "studies").glob("*.toml")), ids=lambda p: p.name)
+def test_example_studies_are_valid(path):
+    study = read_study(path)
+    assert study.jobs and path.name in TRIAL_DOC.read_text(encoding="utf-8")
 
 
 def test_every_subject_key_is_documented():

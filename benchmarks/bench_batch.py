@@ -1,0 +1,69 @@
+"""A cohort through `hkf batch`'s engine: wall time with one worker and with all cores, the speed-up,
+and each worker's peak memory (target: speed-up >= 0.8 x cores on an idle machine).
+
+Usage: python benchmarks/bench_batch.py [--rate HZ] [--workers N] [--keep DIR]
+
+The cohort: the generic male and the generic female through the six synthetic postures (12 jobs, both
+contact conditions: 24 condition runs), plus the shared Gait2354 walk where ``../shared/data`` is
+beside the clone (13 jobs). Each run starts from an empty folder (no resume). Baseline in the same
+run: the same cohort with one worker process. The results of the two runs are compared byte for
+byte (the cohort table must not depend on the number of workers).
+"""
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from hkf.cohort import Job, Study, read_study, run_study
+
+ROOT = Path(__file__).resolve().parents[1]
+STUDY = ROOT / "examples" / "studies" / "two_generic_subjects.toml"
+WALK = ROOT / "examples" / "trials" / "gait2354_walk.toml"
+SHARED = ROOT.parent / "shared" / "data" / "opensim_gait2354_subject01"
+
+
+def cohort(rate_hz: float) -> Study:
+    study = read_study(STUDY)
+    jobs = [Job(j.subject, j.trial, j.kind, j.movement, sex=j.sex, rate_hz=rate_hz) for j in study.jobs]
+    if SHARED.is_dir():
+        jobs.append(Job("subject01", "walk1", "trial", "walk1", trial_file=str(WALK), rate_hz=rate_hz))
+    return Study("bench_cohort", tuple(jobs))
+
+
+def timed(study: Study, workers: int, out: Path):
+    start = time.perf_counter()
+    result = run_study(study, out, workers=workers, resume=False)
+    wall = time.perf_counter() - start
+    if result.failed:
+        raise SystemExit(f"failed jobs: {[(o.job.folder, o.error) for o in result.failed]}")
+    return wall, result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rate", type=float, default=50.0, help="synthetic movements, Hz (the demo's 50)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count(), help="the parallel run's workers (all cores)")
+    parser.add_argument("--keep", type=Path, help="write the outputs here instead of a temporary folder")
+    args = parser.parse_args(argv)
+    study = cohort(args.rate)
+    runs = sum(2 if j.kind == "synthetic" else 1 for j in study.jobs)
+    print(f"cohort: {len(study.jobs)} jobs, {runs} condition runs; machine: {os.cpu_count()} cores")
+    with tempfile.TemporaryDirectory() as tmp:
+        base = args.keep or Path(tmp)
+        one, r1 = timed(study, 1, base / "one_worker")
+        many, rn = timed(study, args.workers, base / f"{args.workers}_workers")
+        same = r1.table.read_bytes() == rn.table.read_bytes()
+    jobs_s = sum(o.seconds for o in r1.outcomes)
+    print(f"1 worker (baseline): {one:7.1f} s wall ({jobs_s:.1f} s in jobs)")
+    print(f"{args.workers} workers:          {many:7.1f} s wall  speed-up {one / many:.2f} "
+          f"(target >= {0.8 * args.workers:.1f} on an idle machine)")
+    print(f"peak memory per worker: {max(o.peak_rss_mb for o in rn.outcomes):.0f} MB "
+          f"(1-worker run: {max(o.peak_rss_mb for o in r1.outcomes):.0f} MB)")
+    print(f"cohort tables identical: {same}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
