@@ -305,8 +305,9 @@ def run_job(job: Job, out_dir: str, plots: bool = False, resume: bool = True) ->
     except Exception as exc:  # noqa: BLE001 - one failing trial must not stop the study; it is reported
         log.debug("job %s failed:\n%s", job.folder, traceback.format_exc())
         error = f"{type(exc).__name__}: {exc}".splitlines()[0]
-        return JobOutcome(job, "failed", error, [], time.perf_counter() - start, _peak_rss_mb())
-    return JobOutcome(job, "done", [asdict(s) for s in summaries], time.perf_counter() - start, _peak_rss_mb())
+        return JobOutcome(job, "failed", error=error, seconds=time.perf_counter() - start, peak_rss_mb=_peak_rss_mb())
+    return JobOutcome(job, "done", summaries=[asdict(s) for s in summaries], seconds=time.perf_counter() - start,
+                      peak_rss_mb=_peak_rss_mb())
 
 
 def _peak_rss_mb() -> float:

@@ -59,6 +59,8 @@ def test_a_study_runs_resumes_and_reports_a_failing_trial(tmp_path):
     status = {o.job.folder: o.status for o in first.outcomes}
     assert status == {"m/FS": "done", "m/broken": "failed"}
     assert "nope_static.trc" in first.failed[0].error  # the reader's own message, one line
+    done = next(o for o in first.outcomes if o.status == "done")
+    assert done.summaries[0]["condition"] == "no_contact" and done.seconds > 0 and done.peak_rss_mb > 50
 
     # the tidy table is the job's STO outputs, frame by frame, both conditions
     table = read_cohort_table(first.table)
