@@ -60,8 +60,9 @@ Algorithm, per frame:
    tightened, and the next QP follows, up to ``max_iter`` QPs.
 
 Warm start: the previous frame's active pairs and multipliers are polished on the
-new frame before the first QP, and that point (x and multipliers) starts the SQP;
-when the first QP finds the same active set, the frame is done after one QP.
+new frame before the first QP (the polish's active-set rounds included). When that
+point meets the KKT tolerance it is the optimum and the frame needs no QP;
+otherwise it (x and multipliers) starts the SQP.
 
 The problem is convex (a^p is convex on a ≥ 0, constraints linear), so the KKT
 point is the global optimum of the cubic problem, not of one linearisation.
@@ -107,6 +108,9 @@ _SLOPE_ETA = 0.1  # line search: |ψ'(t)| ≤ η ψ'(0)
 _DUAL_TOL = 1e-13  # moment-row residual (fraction of M_j) ending the dual Newton
 _OSQP_MAX_ITER = 2000
 _BIG = 1e20  # "infinite" bound for ProxQP
+#: True: every frame solves at least one QP, even when the exact solve at the start's
+#: active set already meets the KKT tolerance (tests use it to exercise the QP solvers).
+_QP_CONFIRMS = False
 
 
 @dataclass
@@ -130,7 +134,8 @@ class StaticOptimizationResult:
     cost : ndarray, shape (frames,)
         Σ_m (F_m / PCSA_m)^exponent, Pa^exponent (Eq 5.15, muscles only).
     iterations : ndarray, shape (frames,)
-        SQP iterations (QPs solved) in the frame.
+        SQP iterations (QPs solved) in the frame; 0 where the exact solve at the
+        start's active set already met the KKT tolerance (no QP needed).
     kkt_residual : ndarray, shape (frames,)
         KKT residual of the cubic problem at the returned point (normalised units).
     equality_residual_nm : ndarray, shape (frames,)
@@ -547,6 +552,8 @@ def _solve_frame(prob, qp, fd, start, tol, max_iter):
     """
     n = prob.n
     best = _polish(prob, fd, start.link_lo, start.link_hi, start.lam, tol)
+    if best.kkt <= tol and not _QP_CONFIRMS:
+        return best, 0  # a KKT point of the convex problem is its optimum: no QP needed
     # a poor polish (wrong links forcing reserves) would warm-start the QP with wrong multipliers
     a, s, y = (best.a, best.s, best.y) if best.kkt <= _START_KKT else (start.a, start.s, start.y)
     eps = _QP_EPS_START

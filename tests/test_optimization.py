@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from scipy.optimize import nnls
 
+from hkf import optimization
 from hkf.optimization import DEFAULT_RESERVE_WEIGHT, StaticOptimizationResult, solve_static_optimization
 from hkf.testing import PARTITIONS, slsqp_reference, synthetic_frames, synthetic_muscles
 
@@ -75,7 +76,20 @@ def test_solvers_agree_and_cold_start_agrees(full):
         assert other.solver == solver and other.converged.all()
         assert np.abs(other.activations - res.activations[frames]).max() <= 1e-7
         np.testing.assert_allclose(other.cost, res.cost[frames], rtol=1e-9)
-        assert (other.iterations >= 1).all()
+        assert (other.iterations >= 0).all()
+
+
+def test_qp_path_agrees_with_both_solvers(full, monkeypatch):
+    """Every frame through at least one QP (the SQP path), OSQP and ProxQP, warm and cold: same optimum."""
+    model, R, tau, ub, res = full
+    monkeypatch.setattr(optimization, "_QP_CONFIRMS", True)
+    frames = slice(0, 6)
+    for solver, warm in (("osqp", True), ("proxqp", True), ("osqp", False)):
+        other = solve_static_optimization(R[frames], tau[frames], ub, model[1], activation_pairs=model[2],
+                                          solver=solver, warm_start=warm)
+        assert other.converged.all() and (other.iterations >= 1).all()
+        assert np.abs(other.activations - res.activations[frames]).max() <= 1e-7
+        np.testing.assert_allclose(other.cost, res.cost[frames], rtol=1e-9)
 
 
 @pytest.mark.slow
