@@ -1,14 +1,41 @@
-"""Benchmark: static optimization frames per second, single-threaded (SPEC §12: ≥ 1000 frames/s).
+"""Benchmark: static optimization frames per second on one core (issue #13: ≥ 1000 frames/s).
 
-    python benchmarks/bench_static_optimization.py [--frames N] [--slsqp-frames K] [--solver osqp|proxqp]
+    python benchmarks/bench_static_optimization.py --real [PATH]   # the shared Gait2354 walk
+    python benchmarks/bench_static_optimization.py [--frames N]    # synthetic problem (hkf.testing)
 
-Solves a smooth synthetic trajectory (clearly synthetic, :mod:`hkf.testing`: 161
-elements in 56 partitions, 9 DoFs, 105 within-partition pairs + the gastrocnemius
-pair, UB = 30 N/cm² × PCSA) with :func:`hkf.optimization.solve_static_optimization`,
-then a subset of its frames with scipy SLSQP (:func:`hkf.testing.slsqp_reference`:
-exact gradients and Jacobians, tight tolerance, same objective) and prints the
-speed ratio and the largest differences.
-:func:`run_benchmark` takes plain arrays, so model data can replace the synthetic ones.
+``--real`` builds the problem that ``hkf run`` solves on the shared Gait2354 walk
+(../shared/data/opensim_gait2354_subject01: 151 frames at 60 Hz; markers → model →
+kinematics → inverse dynamics with the force plate → 161 moment arms; UB = 30 N/cm²
+× PCSA, the 105 + 1 activation pairs), for two balanced sets: ``sagittal_knee``
+(the default; no frame needs a reserve) and ``thesis9`` (the thesis' nine
+rotations: the ankle needs reserves in 31 of the 151 frames). Without ``--real``
+a smooth synthetic trajectory of :mod:`hkf.testing` is solved instead.
+
+Printed, all in the same run and on one core (BLAS threads set to 1), as CPU time
+of this process (the best of ``--repeats`` runs where timed repeatedly):
+
+* :func:`hkf.optimization.solve_static_optimization` (frames/s, QPs per frame,
+  frames that needed reserves, largest KKT residual);
+* the previous algorithm of the same module (every frame through at least one
+  OSQP-solved QP of the SQP, one frame at a time: ``_BATCH = False``,
+  ``_QP_CONFIRMS = True``), and the largest difference of muscle forces (N);
+* the floor: the raw warm-started OSQP solve of the same QP (the SQP's Newton
+  model of the cubic at each frame's optimum, workspace kept and updated in
+  place, started from the previous frame's optimal x and y, ε = 1e-5: the first
+  QP of the SQP), update + solve only;
+* the same QPs through ``qpsolvers`` (when importable; hkf does not depend on it).
+  Measured here it is ~15–40× the raw warm-started solve per QP: it sets up and
+  factorises a new OSQP workspace for every call and cannot take the dual warm
+  start, far above the 10 % the issue allowed, so hkf calls OSQP directly;
+* scipy SLSQP (:func:`hkf.testing.slsqp_reference`, exact derivatives) on
+  ``--slsqp-frames`` frames of each set only (tens of seconds per frame at 161
+  elements) and the largest differences from ours;
+* OpenSim's StaticOptimization on the first 73 frames of the walk (its 54-muscle
+  Gait2354 model, its own moment arms and inverse dynamics) when the ``opensim``
+  package is importable; otherwise a line says it was skipped. That code path has
+  not been run here (no opensim in this environment).
+
+:func:`run_benchmark` takes plain arrays, so other model data can replace these.
 """
 
 import os
@@ -17,67 +44,285 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
+import logging  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from hkf import optimization  # noqa: E402
 from hkf.optimization import solve_static_optimization  # noqa: E402
 from hkf.testing import slsqp_reference, synthetic_frames, synthetic_muscles  # noqa: E402
+
+DEFAULT_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim_gait2354_subject01"
+OPENSIM_FRAMES = 73
+
 
 def synthetic_problem(frames, seed=0):
     """Two squat-like cycles of the synthetic problem of :mod:`hkf.testing` (every frame feasible).
 
-    Returns moment_arms (frames, 161, 9) m, tau (frames, 9) N·m, max_force (161,) N,
+    Returns {"synthetic": (moment_arms (frames, 161, 9) m, tau (frames, 9) N·m)}, max_force (161,) N,
     pcsa (161,) m² and activation_pairs (106, 2).
     """
     rng = np.random.default_rng(seed)
     muscles = synthetic_muscles(rng)
     R, tau, max_force = synthetic_frames(rng, muscles, frames, scale=0.25, cycles=2.0)
-    return R, tau, max_force, muscles.pcsa_m2, muscles.pairs
+    return {"synthetic": (R, tau)}, max_force, muscles.pcsa_m2, muscles.pairs
 
 
-def run_benchmark(moment_arms, tau, max_force, pcsa, activation_pairs, slsqp_frames=10, solver="osqp"):
-    """Time the SQP on all frames and SLSQP on ``slsqp_frames`` of them; print and return the numbers."""
-    frames, n, d = moment_arms.shape
-    solve_static_optimization(moment_arms[:2], tau[:2], max_force, pcsa, activation_pairs=activation_pairs,
-                              solver=solver)  # imports and first-call overheads out of the timing
-    t0 = time.perf_counter()
-    res = solve_static_optimization(moment_arms, tau, max_force, pcsa, activation_pairs=activation_pairs, solver=solver)
-    elapsed = time.perf_counter() - t0
-    fps = frames / elapsed
-    print(f"static optimization ({solver}): {frames} frames, {n} elements, {d} DoFs, {len(activation_pairs)} pairs")
-    print(f"  {elapsed:.3f} s  ->  {fps:.0f} frames/s  ({1e3 * elapsed / frames:.3f} ms/frame, one thread)")
-    counts = np.bincount(res.iterations)
-    print("  QPs per frame: " + ", ".join(f"{k}: {c}" for k, c in enumerate(counts) if c))
-    print(f"  converged {res.converged.sum()}/{frames}, feasible {res.feasible.sum()}/{frames}, "
-          f"max KKT residual {res.kkt_residual.max():.1e}, "
-          f"max moment residual {res.equality_residual_nm.max():.1e} N·m")
+def real_problem(data):
+    """The static optimization of ``hkf run`` on the Gait2354 walk in ``data``, two balanced sets.
 
-    idx = np.unique(np.linspace(0, frames - 1, min(slsqp_frames, frames)).astype(int))
-    t0 = time.perf_counter()
-    ref = [slsqp_reference(moment_arms[f], tau[f], max_force, pcsa, activation_pairs)[0] / max_force
-           for f in idx]
-    slsqp_elapsed = time.perf_counter() - t0
-    slsqp_fps = idx.size / slsqp_elapsed
-    da = max(np.abs(a - res.activations[f]).max() for a, f in zip(ref, idx))
-    stress = (max_force / pcsa) ** 3
-    dc = max(abs(stress @ a**3 - res.cost[f]) / res.cost[f] for a, f in zip(ref, idx))
-    print(f"SLSQP on {idx.size} of the frames: {slsqp_elapsed:.2f} s -> {slsqp_fps:.2f} frames/s; "
-          f"SQP is {fps / slsqp_fps:.0f}x faster")
-    print(f"  SQP vs SLSQP: max |Δactivation| {da:.1e}, max relative cost difference {dc:.1e}")
-    return {"fps": fps, "slsqp_fps": slsqp_fps, "ratio": fps / slsqp_fps, "max_da": da, "max_dcost": dc}
+    Returns {set name: (moment_arms (151, 161, dofs) m, tau (151, dofs) N·m)},
+    max_force (161,) N at 30 N/cm², pcsa (161,) m² and activation_pairs (106, 2).
+    """
+    from hkf.dynamics import inverse_dynamics
+    from hkf.io import read_trc
+    from hkf.kinematics import calibrate, load_markerset, model_kinematics, segment_poses
+    from hkf.model import build_model
+    from hkf.muscle_forces import BALANCED_SETS, activation_pairs
+    from hkf.muscles import moment_arms
+    from hkf.trial import _plate
+    from hkf.urdf_gen.subject import Subject
+
+    static = read_trc(data / "subject01_static.trc")
+    walk = read_trc(data / "subject01_walk1.trc")
+    cal = calibrate(static, load_markerset("gait2354"))  # as bench_trial.py and hkf run
+    model = build_model(cal.subject(Subject(sex="male", height_m=1.80, mass_kg=72.6)))
+    kin = model_kinematics(segment_poses(walk, cal), model)
+    grf = {"file": str(data / "subject01_walk1_grf.mot"), "body": "foot",
+           "force": ["ground_force_vx", "ground_force_vy", "ground_force_vz"],
+           "cop": ["ground_force_px", "ground_force_py", "ground_force_pz"],
+           "moment": ["ground_torque_x", "ground_torque_y", "ground_torque_z"]}
+    plate = _plate(grf, data, "bench", kin.time, "y", 6.0)
+    loads = inverse_dynamics(model, kin.q, kin.v, kin.a, wrenches=[plate])
+    arms = moment_arms(model, kin.q)
+    sets = {}
+    for name in ("sagittal_knee", "thesis9"):
+        cols = [model.v_index[c] for c in BALANCED_SETS[name]]
+        sets[name] = (arms[:, :, cols], loads.tau[:, cols])
+    m = model.muscles
+    return sets, m.max_force_n(30.0), m.pcsa_m2, activation_pairs(model)
+
+
+def best_of(repeats, fn):
+    """(smallest CPU time of this process in s over ``repeats`` calls, last result).
+
+    CPU time, not wall time: on a shared machine the wall clock also counts the
+    time other processes hold the core; single-threaded BLAS makes the two equal on
+    an idle one.
+    """
+    best, out = np.inf, None
+    for _ in range(repeats):
+        t0 = time.process_time()
+        out = fn()
+        best = min(best, time.process_time() - t0)
+    return best, out
+
+
+def previous_algorithm(*args, **kwargs):
+    """solve_static_optimization as before this change: one frame at a time, at least one QP per frame."""
+    saved = optimization._BATCH, optimization._QP_CONFIRMS
+    optimization._BATCH, optimization._QP_CONFIRMS = False, True
+    try:
+        return solve_static_optimization(*args, **kwargs)
+    finally:
+        optimization._BATCH, optimization._QP_CONFIRMS = saved
+
+
+def newton_qps(R, tau, res, max_force, pcsa, pairs):
+    """The SQP's QP of each frame at its optimum: the problem and (frame data, P, q, x, y) per frame.
+
+    x = [a, √w·reserve] and y (OSQP's row layout, divided by the objective scale
+    1 + max|λ| as the SQP passes them) are the frame's exact solution and multipliers.
+    """
+    prob = optimization._Problem(max_force, pcsa, pairs, res.pair_tolerance, res.exponent, res.reserve_weight,
+                                 R.shape[2])
+    batch = optimization._Batch(prob, R, tau)
+    a, lam, y, _, s, _, _ = optimization._solve_batch(prob, batch, res.tol)
+    out = []
+    for f in range(len(R)):
+        scale = 1.0 + np.abs(y[f, : prob.d]).max()
+        P, q = prob.newton_model(a[f], scale)
+        out.append((batch.frame(f), P, q, np.concatenate([a[f], s[f]]), y[f] / scale))
+    return prob, out
+
+
+def raw_osqp(prob, qps, pattern):
+    """Raw OSQP solve of each frame's QP, warm-started from the previous frame's optimum.
+
+    The workspace is kept (:class:`hkf.optimization._OsqpQP`, ε = 1e-5): per frame
+    the matrix values, bounds, Hessian and linear term are updated in place (OSQP
+    then refactorises its KKT matrix) and the solve is warm-started. Returns seconds
+    per frame of (update, solve) and the mean ADMM iterations.
+    """
+    qp = optimization._OsqpQP(prob, pattern)
+    d = prob.d
+    t_update = t_solve = 0.0
+    iters = 0
+    for (fd, P, q, _, _), (_, _, _, x, y) in zip(qps[1:], qps[:-1]):
+        t0 = time.process_time()
+        qp.l[:d] = qp.u[:d] = fd.b
+        Ax = np.concatenate([fd.E.ravel()[qp._e_flat], 1.0 / (prob.sqrt_w * fd.M)])
+        qp.solver.update(q=q, l=qp.l, u=qp.u, Px=P, Ax=Ax, Ax_idx=qp._a_idx)
+        t1 = time.process_time()
+        qp.solver.warm_start(x=x, y=y)
+        result = qp.solver.solve(raise_error=False)
+        t_update += t1 - t0
+        t_solve += time.process_time() - t1
+        iters += result.info.iter
+    m = len(qps) - 1
+    return t_update / m, t_solve / m, iters / m
+
+
+def qpsolvers_osqp(prob, qps, eps=1e-5):
+    """Seconds per frame of the same QPs through qpsolvers (OSQP backend, the previous optimum as its
+    primal warm start: qpsolvers passes no dual one), or None where qpsolvers is not installed."""
+    try:
+        import qpsolvers
+        import scipy.sparse as sp
+    except ImportError:
+        return None
+    n, d, k = prob.n, prob.d, prob.k
+    G = np.zeros((2 * k, n + d))  # G x ≤ h: lo·a_ref − a_i ≤ 0, a_i − hi·a_ref ≤ 0
+    G[np.arange(k), prob.kids], G[np.arange(k), prob.refs] = -1.0, prob.lo
+    G[k + np.arange(k), prob.kids], G[k + np.arange(k), prob.refs] = 1.0, -prob.hi
+    G = sp.csc_matrix(G)
+    lb = np.r_[np.zeros(n), np.full(d, -np.inf)]
+    ub = np.r_[np.ones(n), np.full(d, np.inf)]
+    t0 = time.process_time()
+    for (fd, P, q, _, _), (_, _, _, x, _) in zip(qps[1:], qps[:-1]):
+        A = sp.csc_matrix(np.hstack([fd.E, np.diag(1.0 / (prob.sqrt_w * fd.M))]))
+        qpsolvers.solve_qp(sp.diags(P).tocsc(), q, G, np.zeros(2 * k), A, fd.b, lb, ub, solver="osqp",
+                           initvals=x, eps_abs=eps, eps_rel=eps, polishing=False, verbose=False)
+    return (time.process_time() - t0) / (len(qps) - 1)
+
+
+def run_benchmark(sets, max_force, pcsa, activation_pairs, slsqp_frames=2, repeats=3, solver="osqp"):
+    """Time every set of ``sets`` ({name: (moment_arms, tau)}) and print the figures; returns them per set."""
+    R0, tau0 = next(iter(sets.values()))
+    for solve in (solve_static_optimization, previous_algorithm):  # imports and first-call costs out of the timing
+        solve(R0[:2], tau0[:2], max_force, pcsa, activation_pairs=activation_pairs, solver=solver)
+    out = {}
+    for name, (R, tau) in sets.items():
+        frames, n, d = R.shape
+        kw = dict(activation_pairs=activation_pairs, solver=solver)
+        elapsed, res = best_of(repeats, lambda: solve_static_optimization(R, tau, max_force, pcsa, **kw))
+        fps = frames / elapsed
+        print(f"{name}: {frames} frames, {n} elements, {d} DoFs, {len(activation_pairs)} pairs, "
+              f"{int((~res.feasible).sum())} frames need reserves")
+        print(f"  hkf ({solver}):          {fps:7.0f} frames/s  ({1e3 * elapsed / frames:.3f} ms/frame, best of "
+              f"{repeats}); QPs per frame: "
+              + ", ".join(f"{k}: {c}" for k, c in enumerate(np.bincount(res.iterations)) if c))
+        print(f"    converged {res.converged.sum()}/{frames}, max KKT residual {res.kkt_residual.max():.1e}, "
+              f"max moment residual {res.equality_residual_nm.max():.1e} N·m")
+        old_elapsed, old = best_of(repeats, lambda: previous_algorithm(R, tau, max_force, pcsa, **kw))
+        dF = np.abs(old.forces_n - res.forces_n)
+        feas = res.feasible & old.feasible
+        print(f"  previous algorithm:   {frames / old_elapsed:7.0f} frames/s  (same run); max |ΔF| "
+              f"{dF[feas].max(initial=0):.1e} N on frames without reserves, "
+              f"{dF[~feas].max(initial=0):.1e} N on frames with reserves")
+        prob, qps = newton_qps(R, tau, res, max_force, pcsa, activation_pairs)
+        pattern = np.any(R != 0.0, axis=0).T
+        upd, sol, admm = min(raw_osqp(prob, qps, pattern) for _ in range(repeats))
+        raw = upd + sol
+        print(f"  floor, raw warm-started OSQP on the same QP: {1e3 * raw:.3f} ms/frame ({1 / raw:.0f} frames/s): "
+              f"update + refactorisation {1e3 * upd:.3f} ms, solve {1e3 * sol:.3f} ms ({admm:.0f} ADMM "
+              f"iterations); hkf is {elapsed / frames / raw:.2f}x that")
+        via = qpsolvers_osqp(prob, qps)
+        if via is None:
+            print("  qpsolvers: skipped (not installed)")
+        else:
+            print(f"  same QPs through qpsolvers (OSQP): {1e3 * via:.3f} ms/frame, {via / raw:.0f}x the raw solve")
+        figures = {"fps": fps, "previous_fps": frames / old_elapsed, "raw_osqp_s": raw, "qpsolvers_s": via,
+                   "max_dF_feasible": dF[feas].max(initial=0), "max_dF_reserves": dF[~feas].max(initial=0)}
+        if slsqp_frames:
+            idx = np.unique(np.linspace(0, frames - 1, min(slsqp_frames, frames)).astype(int))
+            if (~res.feasible).any() and not (~res.feasible[idx]).any():
+                idx[-1] = np.flatnonzero(~res.feasible)[0]  # one frame with reserves among them
+            t0 = time.process_time()
+            ref = [slsqp_reference(R[f], tau[f], max_force, pcsa, activation_pairs) for f in idx]
+            slsqp_elapsed = time.process_time() - t0
+            da = max(np.abs(r[0] / max_force - res.activations[f]).max() for r, f in zip(ref, idx))
+            W = res.reserve_weight
+            sref = (max_force / pcsa).max() ** res.exponent
+            dobj = max(abs((res.cost[f] / sref + W * res.reserves_nm[f] @ res.reserves_nm[f])
+                           - (r[2] / sref + W * r[1] @ r[1])) / (r[2] / sref + W * r[1] @ r[1])
+                           for r, f in zip(ref, idx))
+            print(f"  scipy SLSQP on frames {idx.tolist()}: {idx.size / slsqp_elapsed:.3f} frames/s; hkf is "
+                  f"{fps * slsqp_elapsed / idx.size:.0f}x faster; max |Δactivation| {da:.1e}, "
+                  f"max relative objective difference {dobj:.1e}")
+            figures.update(slsqp_fps=idx.size / slsqp_elapsed, max_da_slsqp=da)
+        out[name] = figures
+    return out
+
+
+def opensim_static_optimization(data, frames=OPENSIM_FRAMES):
+    """Frames/s of OpenSim's StaticOptimization on the first ``frames`` frames of the walk, or None.
+
+    Gait2354 (subject01_simbody.osim, 54 muscles), the IK motion and the GRF
+    external loads of ``data``; activation exponent 3 (hkf's cubic cost, without
+    its element pairs). Not run in this environment (no opensim).
+    """
+    try:
+        import opensim as osim
+    except ImportError:
+        return None
+    model = osim.Model(str(data / "subject01_simbody.osim"))
+    motion = osim.Storage(str(data / "subject01_walk1_ik.mot"))
+    t0, t1 = motion.getFirstTime(), motion.getStateVector(frames - 1).getTime()
+    tool = osim.AnalyzeTool(model)
+    tool.setName("hkf_bench")
+    tool.setCoordinatesFileName(str(data / "subject01_walk1_ik.mot"))
+    tool.setExternalLoadsFileName(str(data / "subject01_walk1_grf.xml"))
+    tool.setLowpassCutoffFrequency(6.0)
+    tool.setInitialTime(t0)
+    tool.setFinalTime(t1)
+    so = osim.StaticOptimization()
+    so.setStartTime(t0)
+    so.setEndTime(t1)
+    so.setActivationExponent(3.0)
+    so.setUseModelForceSet(True)
+    tool.getAnalysisSet().cloneAndAppend(so)
+    with tempfile.TemporaryDirectory() as tmp:
+        tool.setResultsDir(tmp)
+        start = time.process_time()
+        tool.run()
+        elapsed = time.process_time() - start
+    return frames / elapsed
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=2000)
-    parser.add_argument("--slsqp-frames", type=int, default=10)
+    parser.add_argument("--real", nargs="?", const=str(DEFAULT_DATA), default=None, metavar="PATH",
+                        help="the Gait2354 walk folder (default ../shared/data/opensim_gait2354_subject01)")
+    parser.add_argument("--frames", type=int, default=2000, help="synthetic frames (without --real)")
+    parser.add_argument("--slsqp-frames", type=int, default=2, help="frames per set solved by SLSQP (slow)")
+    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--solver", choices=("osqp", "proxqp"), default="osqp")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    R, tau, max_force, pcsa, pairs = synthetic_problem(args.frames, seed=args.seed)
-    run_benchmark(R, tau, max_force, pcsa, pairs, slsqp_frames=args.slsqp_frames, solver=args.solver)
+    logging.disable(logging.WARNING)  # the reserve frames of thesis9 are expected
+    if args.real:
+        data = Path(args.real)
+        if not (data / "subject01_walk1.trc").is_file():
+            print(f"{data}: the Gait2354 walk is not there (give its folder)")
+            return 1
+        sets, max_force, pcsa, pairs = real_problem(data)
+    else:
+        sets, max_force, pcsa, pairs = synthetic_problem(args.frames, seed=args.seed)
+    run_benchmark(sets, max_force, pcsa, pairs, slsqp_frames=args.slsqp_frames, repeats=args.repeats,
+                  solver=args.solver)
+    if args.real:
+        fps = opensim_static_optimization(Path(args.real))
+        if fps is None:
+            print(f"OpenSim StaticOptimization ({OPENSIM_FRAMES} frames): skipped, the opensim package is not "
+                  "installed (issue #13 measured 3.7-8.3 frames/s with 54 muscles)")
+        else:
+            print(f"OpenSim StaticOptimization, Gait2354 (54 muscles), {OPENSIM_FRAMES} frames: {fps:.1f} frames/s")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -33,24 +33,35 @@ or not, stays in ``reserves_nm``; :class:`ReserveReport` gives per DoF the share
 of frames that needed one and the share of the moment impulse ∫|reserve| dt /
 ∫|τ| dt that went to reserves (|τ| floored at the absolute threshold).
 
-Algorithm, per frame:
+Algorithm. Frames are solved in batches of up to ``_BATCH_FRAMES``, with numpy
+operations over all frames of a batch at once:
 
-1. SQP on the exact cost: the QP minimises the Newton (second-order) model of
+1. Exact active-set solve (the *polish*, 3 below) of every frame, vectorised over
+   the frames (``_solve_batch``): frames 0, 4, 8, … start from no links and λ = 0,
+   the others from the active set and multipliers of the frame 2 before, then the
+   odd ones from the frame before. A frame whose result meets the KKT tolerance
+   (4 below) is done without any QP: a KKT point of the convex problem is its
+   optimum. On the real Gait2354 walk this settles all frames but about 1 in 150.
+2. The other frames, one at a time: SQP on the exact cost, started from the
+   previous frame's solution. The QP minimises the Newton (second-order) model of
    Σ c a^p around the iterate a_k, with Hessian p(p−1) c max(a_k, a_floor)^(p−2)
    (``HESSIAN_ACTIVATION_FLOOR``: the curvature of a³ vanishes at a = 0; the floor
    only changes the step, never the fixed point), subject to all linear
    constraints. The QP (fixed sparsity, values updated in place) is solved by
    OSQP or ProxQP, warm-started; its objective is divided by 1 + max|λ| so that
-   its multipliers stay O(1) when reserves are large (λ ~ 2w·reserve).
-2. Active-set polish after each QP: pairs active in the QP solution are held as
-   equalities, which ties elements into groups a_m = v_m·y_g. On these groups the
-   problem is separable up to the moment rows, and its dual in the moment
-   multipliers λ is solved by a semismooth Newton method with a line search:
-   y_g(λ) = clip(((Ẽᵀλ)_g / (p κ_g))^(1/(p−1)), 0, 1/max v), so the bounds are
-   re-identified exactly and the moment rows hold to machine precision. A few
-   active-set rounds release links whose multiplier has the wrong sign and link
-   violated pairs.
-3. KKT check of the cubic problem at the polished point (``_kkt``): inequality
+   its multipliers stay O(1) when reserves are large (λ ~ 2w·reserve). The
+   previous frame's active pairs and multipliers are polished on the new frame
+   before the first QP; when that point meets the tolerance no QP is needed,
+   otherwise it (x and multipliers) starts the SQP.
+3. Active-set polish (after each QP, and in 1): pairs active in the QP solution
+   (or in the start) are held as equalities, which ties elements into groups
+   a_m = v_m·y_g. On these groups the problem is separable up to the moment rows,
+   and its dual in the moment multipliers λ is solved by a semismooth Newton
+   method with a line search: y_g(λ) = clip(((Ẽᵀλ)_g / (p κ_g))^(1/(p−1)), 0,
+   1/max v), so the bounds are re-identified exactly and the moment rows hold to
+   machine precision. A few active-set rounds release links whose multiplier has
+   the wrong sign and link violated pairs.
+4. KKT check of the cubic problem at the polished point (``_kkt``): inequality
    multipliers are recovered exactly along the pair forest, then
    KKT residual = max(stationarity, primal infeasibility, complementarity) in
    normalised units (cost per unit activation and multipliers relative to
@@ -59,10 +70,12 @@ Algorithm, per frame:
    along the QP step with an exact line search on the cubic, the QP tolerance is
    tightened, and the next QP follows, up to ``max_iter`` QPs.
 
-Warm start: the previous frame's active pairs and multipliers are polished on the
-new frame before the first QP (the polish's active-set rounds included). When that
-point meets the KKT tolerance it is the optimum and the frame needs no QP;
-otherwise it (x and multipliers) starts the SQP.
+Relative to 1 + max|λ|, stationarity is loose where reserves are large: with
+max|λ| ~ 1e7 (the ankle saturated on thesis9 frames) a residual of 1e-2 per unit
+activation on elements of the other joints meets ``tol`` = 1e-9, and two
+solutions within the tolerance then differ by up to ~20 N on such elements while
+their objectives agree to ~1e-9 relative (``benchmarks/bench_static_optimization.py
+--real`` prints the difference).
 
 The problem is convex (a^p is convex on a ≥ 0, constraints linear), so the KKT
 point is the global optimum of the cubic problem, not of one linearisation.
@@ -106,11 +119,21 @@ _DUAL_MAX_ITER = 50
 _LINE_MAX_ITER = 30
 _SLOPE_ETA = 0.1  # line search: |ψ'(t)| ≤ η ψ'(0)
 _DUAL_TOL = 1e-13  # moment-row residual (fraction of M_j) ending the dual Newton
+_DUAL_TAIL = 4  # batched dual Newton: frames left that finish one at a time
 _OSQP_MAX_ITER = 2000
 _BIG = 1e20  # "infinite" bound for ProxQP
+_BATCH_FRAMES = 256  # frames solved together (memory ~ 30 kB per frame and array)
+_STAGE_STRIDE = 4  # cold starts every 4th frame of a batch, then warm starts from 2, then 1 frame back
+# first trial steps of the batched dual line search: 0.9 … 0.1, then 1e-2 … 1e-15 ...
+_LINE_GRID = np.concatenate([np.linspace(0.9, 0.1, 9), 10.0 ** -np.arange(2.0, 16.0)])
+_LINE_POINTS = np.linspace(0.0, 1.0, 14)[1:-1]  # ... then these fractions of the bracket,
+_LINE_BRACKET = 0.1  # until it is this narrow (relative to its upper end)
 #: True: every frame solves at least one QP, even when the exact solve at the start's
 #: active set already meets the KKT tolerance (tests use it to exercise the QP solvers).
 _QP_CONFIRMS = False
+#: False: frames one at a time (SQP from the previous frame's solution), as before the batched polish.
+_BATCH = True
+_WARM_LAM = 1e4  # largest max|λ| carried to the next stage (λ ~ 2w·reserve)
 
 
 @dataclass
@@ -302,8 +325,9 @@ def solve_static_optimization(
     max_iter : int
         Most SQP iterations (QPs) per frame.
     warm_start : bool
-        Start each frame from the previous frame's solution and multipliers
-        (smooth trajectories); False starts every frame from a = 0.
+        Start frames from the solutions and multipliers of neighbouring frames
+        (smooth trajectories; module docstring); False starts every frame from
+        a = 0 and no active pairs.
 
     Returns
     -------
@@ -339,23 +363,32 @@ def solve_static_optimization(
     frames, n, d = R.shape
     prob = _Problem(ub, pcsa, pairs, pair_tolerance, int(exponent), float(reserve_weight), d)
     qp = None
-    if frames:
-        qp = _OsqpQP(prob, np.any(R != 0.0, axis=0).T) if solver == "osqp" else _ProxQP(prob)
-
     acts = np.zeros((frames, n))
     reserves = np.zeros((frames, d))
     iters = np.zeros(frames, dtype=int)
     kkt = np.zeros(frames)
     start = None
-    for f in range(frames):
-        fd = prob.frame(R[f], tau[f])
-        if start is None or not warm_start:
-            start = prob.cold_start()
-        sol, iters[f] = _solve_frame(prob, qp, fd, start, tol, int(max_iter))
-        acts[f] = sol.a
-        reserves[f] = fd.M * fd.gamma * sol.lam
-        kkt[f] = sol.kkt
-        start = sol
+    for f0 in range(0, frames, _BATCH_FRAMES):
+        batch = _Batch(prob, R[f0:f0 + _BATCH_FRAMES], tau[f0:f0 + _BATCH_FRAMES])
+        size = len(batch.M)
+        exact = None
+        if _BATCH and not _QP_CONFIRMS:
+            exact = _solve_batch(prob, batch, tol) if warm_start else _polish_batch(prob, batch, tol)
+        for i in range(size):
+            sol = None if exact is None else _Solution(*(x[i] for x in exact))
+            if sol is None or sol.kkt > tol:
+                # the active-set rounds from no links did not settle it: SQP from the previous frame
+                if qp is None:
+                    qp = _OsqpQP(prob, np.any(R != 0.0, axis=0).T) if solver == "osqp" else _ProxQP(prob)
+                if start is None or not warm_start:
+                    start = prob.cold_start()
+                sqp, iters[f0 + i] = _solve_frame(prob, qp, batch.frame(i), start, tol, int(max_iter))
+                if sol is None or sqp.kkt <= sol.kkt:
+                    sol = sqp
+            acts[f0 + i] = sol.a
+            reserves[f0 + i] = batch.M[i] * batch.gamma[i] * sol.lam
+            kkt[f0 + i] = sol.kkt
+            start = sol
 
     forces = acts * ub
     eq_res = np.abs(np.einsum("fmd,fm->fd", R, forces) + reserves - tau).max(axis=1, initial=0.0)
@@ -503,6 +536,12 @@ class _Problem:
             raise ValueError("activation_pairs: i → ref links form a cycle")
         self.levels_down = [np.flatnonzero(depth == k) for k in range(1, depth.max(initial=0) + 1)]
         self.levels_up = self.levels_down[::-1]
+        # per level (leaves first): (level elements, elements) 0/1 matrix carrying a value to the parent
+        self.scatter_up = []
+        for lev in self.levels_up:
+            up = np.zeros((lev.size, n))
+            up[np.arange(lev.size), self.parent[lev]] = 1.0
+            self.scatter_up.append(up)
         self.dof_index = np.arange(n_dofs)[:, None]
 
     def frame(self, R_f, tau_f):
@@ -668,7 +707,7 @@ def _group_response(p, kappa, ymax, z):
     return np.minimum(y, ymax)
 
 
-def _dual_newton(p, Eg, kappa, ymax, b, gamma, lam):
+def _dual_newton(p, Eg, kappa, ymax, b, gamma, lam, z=None, max_iter=_DUAL_MAX_ITER):
     """Maximise the concave dual ψ(λ) = Σ_g min_y (κ y^p − z_g y) − ½Σγλ² + λ·b, z = Ẽᵀλ.
 
     Semismooth Newton on ∇ψ = h(λ) = b − Ẽ y(z) − γλ (the moment rows; ρ̂ = γλ is the
@@ -676,14 +715,14 @@ def _dual_newton(p, Eg, kappa, ymax, b, gamma, lam):
     to the reserves, and a line search on ψ along the step that only uses its slope
     h·Δ (decreasing, ψ is concave). z is updated incrementally (z += t·ẼᵀΔ): when the
     reserves are large λ ~ 2w·reserve is huge and z = Ẽᵀλ recomputed from λ would
-    lose the O(1) values of the groups balancing the remaining moment. Returns λ, y
-    and max |h|.
+    lose the O(1) values of the groups balancing the remaining moment (``z``, when
+    given, is that incremental Ẽᵀλ). Returns λ, y and max |h|.
     """
-    z = lam @ Eg
+    z = lam @ Eg if z is None else z
     y = _group_response(p, kappa, ymax, z)
     h = b - Eg @ y - gamma * lam
     hn = np.abs(h).max()
-    for _ in range(_DUAL_MAX_ITER):
+    for _ in range(max_iter):
         if hn <= _DUAL_TOL:
             break
         free = (y > 0.0) & (y < ymax)
@@ -820,6 +859,346 @@ def _kkt(prob, fd, a, lam, link_lo, link_hi, group, v, tol):
     s = fd.gamma * lam * fd.M * prob.sqrt_w  # QP reserve variable √w·reserve
     sol = _Solution(a, lam, y, float(kkt), s, link_lo, link_hi)
     return sol, wrong, viol_lo & ~link_lo, viol_hi & ~link_hi
+
+
+# ---------------------------------------------------------------------------------------------
+# Frames in batches: the polish of _polish / _solve_linked / _dual_newton / _kkt, vectorised over
+# the frames of a chunk (leading axis f). Same arithmetic, frame by frame, as the one-frame code.
+
+
+class _Batch:
+    """Frames f0:f1 in scaled form (leading axis: frame), as :class:`_Frame`."""
+
+    def __init__(self, prob, R, tau):
+        E = np.transpose(R, (0, 2, 1)) * prob.ub  # (frames, dofs, elements)
+        self.M = np.maximum(np.abs(E).max(axis=2, initial=0.0), 1.0)
+        self.E = E / self.M[:, :, None]
+        self.b = tau / self.M
+        self.gamma = 0.5 / (prob.w * self.M**2)
+
+    def frame(self, i):
+        return _Frame(self.E[i], self.M[i], self.b[i], self.gamma[i])
+
+    def take(self, idx):
+        out = _Batch.__new__(_Batch)
+        out.E, out.M, out.b, out.gamma = self.E[idx], self.M[idx], self.b[idx], self.gamma[idx]
+        return out
+
+
+def _solve_batch(prob, batch, tol):
+    """Polish of every frame of ``batch``, in stages that warm-start from solved frames.
+
+    Frames 0, 4, 8, … (:data:`_STAGE_STRIDE`) start cold (no links, λ = 0); then
+    frames 2, 6, … start from the active set and multipliers of the frame 2 before,
+    odd frames from the one before. Warm starts need fewer active-set rounds than
+    cold ones (on the real walk 2.0–2.4 from the frame before, 4.0–4.2 cold).
+    Multipliers of frames with large reserves (max|λ| ≥ :data:`_WARM_LAM`) are not
+    carried over: from λ far too large the dual Newton comes down one kink at a time.
+    Returns the fields of :class:`_Solution`, leading frame axis.
+    """
+    F = len(batch.M)
+    frames = np.arange(F)
+    out = None
+    stages = [(_STAGE_STRIDE, 0)]
+    while stages[-1][0] > 1:
+        stages.append((stages[-1][0] // 2, stages[-1][0] // 2))
+    for stride, back in stages[:1] + [(2 * b, b) for _, b in stages[1:]]:
+        idx = frames[frames % stride == back]
+        if not idx.size:
+            continue
+        sub = batch.take(idx)
+        if out is None:
+            res = _polish_batch(prob, sub, tol)
+            out = [np.empty((F,) + x.shape[1:], x.dtype) for x in res]
+        else:
+            src = idx - back
+            lam_src = out[1][src]
+            lam_src = np.where(np.abs(lam_src).max(axis=1, keepdims=True) < _WARM_LAM, lam_src, 0.0)
+            res = _polish_batch(prob, sub, tol, out[5][src], out[6][src], lam_src)
+        for o, x in zip(out, res):
+            o[idx] = x
+    return out
+
+
+def _polish_batch(prob, batch, tol, link_lo=None, link_hi=None, lam=None):
+    """:func:`_polish` of every frame of ``batch`` from no links and λ = 0 (a cold start).
+
+    Returns (a, λ, y, kkt, s, link_lo, link_hi) with a leading frame axis (the
+    fields of :class:`_Solution`), the best round of each frame as in :func:`_polish`.
+    """
+    F = batch.E.shape[0]
+    n, d = prob.n, prob.d
+    link_lo = np.zeros((F, n), dtype=bool) if link_lo is None else link_lo.copy()
+    link_hi = np.zeros((F, n), dtype=bool) if link_hi is None else link_hi.copy()
+    lam = np.zeros((F, d)) if lam is None else lam.copy()
+    best_a = np.zeros((F, n))
+    best_lam = np.zeros((F, d))
+    best_y = np.zeros((F, d + 2 * prob.k + n))
+    best_kkt = np.full(F, np.inf)
+    best_s = np.zeros((F, d))
+    best_lo = np.zeros((F, n), dtype=bool)
+    best_hi = np.zeros((F, n), dtype=bool)
+    idx = np.arange(F)
+    E_i, b_i, g_i, M_i = batch.E, batch.b, batch.gamma, batch.M
+    for _ in range(_POLISH_ROUNDS):
+        lo_i, hi_i = link_lo[idx], link_hi[idx]
+        a, lam_i, group, v = _solve_linked_batch(prob, E_i, b_i, g_i, lo_i, hi_i, lam[idx])
+        a, y, kkt, s, wrong, viol_lo, viol_hi = _kkt_batch(prob, E_i, b_i, g_i, M_i, a, lam_i, lo_i, hi_i,
+                                                           group, v, tol)
+        better = kkt < best_kkt[idx]
+        j = idx[better]
+        best_a[j], best_lam[j], best_y[j], best_kkt[j] = a[better], lam_i[better], y[better], kkt[better]
+        best_s[j], best_lo[j], best_hi[j] = s[better], lo_i[better], hi_i[better]
+        lam[idx] = lam_i
+        change = wrong | viol_lo | viol_hi
+        go = (kkt > tol) & change.any(axis=1)
+        if not go.any():
+            break
+        lo_i, hi_i, wrong, viol_lo, viol_hi = lo_i[go], hi_i[go], wrong[go], viol_lo[go], viol_hi[go]
+        idx = idx[go]
+        link_lo[idx] = (lo_i & ~wrong) | viol_lo
+        link_hi[idx] = (hi_i & ~wrong) | (viol_hi & ~viol_lo)
+        E_i, b_i, g_i, M_i = batch.E[idx], batch.b[idx], batch.gamma[idx], batch.M[idx]
+    return best_a, best_lam, best_y, best_kkt, best_s, best_lo, best_hi
+
+
+def _solve_linked_batch(prob, E, b, gamma, link_lo, link_hi, lam0):
+    """:func:`_solve_linked` per frame (leading frame axis); returns a, λ, group root and v per element."""
+    F = E.shape[0]
+    n, p, d = prob.n, prob.p, prob.d
+    ratio = np.where(link_lo, prob.lo, prob.hi)
+    group = np.broadcast_to(np.arange(n), (F, n)).copy()
+    v = np.ones((F, n))
+    for lev in prob.levels_down:
+        linked = link_lo[:, lev] | link_hi[:, lev]
+        par = prob.parent[lev]
+        group[:, lev] = np.where(linked, group[:, par], lev)
+        v[:, lev] = np.where(linked, v[:, par] * ratio[:, lev], 1.0)
+    # groups as columns 0 … G−1 of each frame (roots in element order), G the most groups of a frame
+    root = group == np.arange(n)
+    count = root.sum(axis=1)
+    G = int(count.max())
+    col = np.take_along_axis(np.cumsum(root, axis=1) - 1, group, axis=1)  # (frames, elements) → group column
+    flat = (col + G * np.arange(F)[:, None]).ravel()
+    kappa = np.bincount(flat, (prob.c * v**p).ravel(), F * G).reshape(F, G)
+    vmax = np.zeros(F * G)
+    np.maximum.at(vmax, flat, v.ravel())
+    valid = np.arange(G) < count[:, None]
+    kappa = np.where(valid, kappa, 1.0)  # padding columns: no group, y = 0
+    ymax = np.where(valid, 1.0 / np.where(valid, vmax.reshape(F, G), 1.0), 0.0)
+    cells = (col[:, None, :] + G * np.arange(F * d).reshape(F, d, 1)).ravel()
+    Eg = np.bincount(cells, (E * v[:, None, :]).ravel(), F * d * G).reshape(F, d, G)
+    lam, y, hn = _dual_newton_batch(p, Eg, kappa, ymax, b, gamma, lam0)
+    retry = np.flatnonzero((hn > _DUAL_TOL) & np.any(lam0 != 0.0, axis=1))
+    if retry.size:
+        lam_0, y_0, hn_0 = _dual_newton_batch(p, Eg[retry], kappa[retry], ymax[retry], b[retry], gamma[retry],
+                                              np.zeros((retry.size, d)))
+        take = hn_0 < hn[retry]
+        lam[retry[take]], y[retry[take]] = lam_0[take], y_0[take]
+    return np.minimum(v * np.take_along_axis(y, col, axis=1), 1.0), lam, group, v
+
+
+def _dual_newton_batch(p, Eg, kappa, ymax, b, gamma, lam):
+    """:func:`_dual_newton` per frame (Eg: (frames, dofs, groups)); iterations stop frame by frame."""
+    lam = lam.copy()
+    z = np.einsum("fd,fdn->fn", lam, Eg)
+    y = _group_response(p, kappa, ymax, z)
+    h = b - np.einsum("fdn,fn->fd", Eg, y) - gamma * lam
+    hn = np.abs(h).max(axis=1)
+    d = b.shape[1]
+    diag = np.arange(d)
+    for it in range(_DUAL_MAX_ITER):
+        act = np.flatnonzero(hn > _DUAL_TOL)
+        if not act.size:
+            break
+        if act.size <= _DUAL_TAIL < len(b):
+            # the last few frames go on one at a time (cheaper than batched steps of one)
+            for i in act:
+                lam[i], y[i], hn[i] = _dual_newton(p, Eg[i], kappa[i], ymax[i], b[i], gamma[i], lam[i], z[i],
+                                                   _DUAL_MAX_ITER - it)
+            break
+        Ea, ka, ym, ba, ga = Eg[act], kappa[act], ymax[act], b[act], gamma[act]
+        ya, ha, la, za = y[act], h[act], lam[act], z[act]
+        free = (ya > 0.0) & (ya < ym)
+        if p == 3:
+            D = free / (6.0 * ka * np.maximum(ya, 1e-12))
+        else:
+            D = free * (0.5 / ka)
+        S = np.einsum("fdn,fen->fde", Ea * D[:, None, :], Ea)
+        S[:, diag, diag] += ga
+        step = _spd_solve(S, ha)
+        slope0 = np.einsum("fd,fd->f", ha, step)
+        bad = ~(slope0 > 0.0)
+        if bad.any():  # fall back on a scaled gradient step
+            step[bad] = ha[bad] / S[bad][:, diag, diag]
+            slope0[bad] = np.einsum("fd,fd->f", ha[bad], step[bad])
+        dz = np.einsum("fd,fdn->fn", step, Ea)
+        t = np.ones(act.size)
+        g_t, y_t, h_t = _trial_batch(p, Ea, ka, ym, ba, ga, la, za, step, dz, t)
+        need = np.flatnonzero(g_t < -_SLOPE_ETA * slope0)
+        if need.size:
+            r = need
+            t[r] = _line_search_batch(p, ka[r], ym[r], ba[r], ga[r], la[r], za[r], step[r], dz[r], slope0[r])
+            g_t[r], y_t[r], h_t[r] = _trial_batch(p, Ea[r], ka[r], ym[r], ba[r], ga[r], la[r], za[r], step[r], dz[r],
+                                                  t[r])
+        lam[act] = la + t[:, None] * step
+        z[act] = za + t[:, None] * dz
+        y[act], h[act] = y_t, h_t
+        hn[act] = np.abs(h_t).max(axis=1)
+    return lam, y, hn
+
+
+def _line_search_batch(p, kappa, ymax, b, gamma, lam, z, step, dz, slope0):
+    """Step t in (0, 1) with |ψ'(t)| ≤ η ψ'(0) per frame, where ψ'(1) < −η ψ'(0) (the full step overshoots).
+
+    ψ'(t) = h(t)·Δ = c0 − c1·t − dz·y(z + t·dz) decreases (ψ is concave). It is
+    evaluated on :data:`_LINE_GRID` first (0.9 … 0.1, then geometric down to 1e-15:
+    steps from multipliers of large reserves overshoot by orders of magnitude), then
+    on :data:`_LINE_POINTS` of the bracket found plus its regula-falsi point, until a
+    point qualifies (the one of smallest |ψ'| is taken) or the bracket is narrower than
+    :data:`_LINE_BRACKET` (its lower end is taken: ψ still rises there, and the
+    maximiser of ψ on the line is within the bracket).
+    """
+    c0 = np.einsum("fd,fd->f", b - gamma * lam, step)
+    c1 = np.einsum("fd,fd->f", gamma * step, step)
+    bound = _SLOPE_ETA * slope0
+
+    def slope(i, tt):  # ψ' of frames i at steps tt (frames, points)
+        y = _group_response(p, kappa[i, None, :], ymax[i, None, :], z[i, None, :] + tt[:, :, None] * dz[i, None, :])
+        return c0[i, None] - c1[i, None] * tt - np.einsum("fn,ftn->ft", dz[i], y)
+
+    F = slope0.size
+    t = np.zeros(F)
+    lo_t, lo_g = np.zeros(F), slope0.copy()
+    hi_t, hi_g = np.ones(F), np.full(F, np.nan)  # ψ'(1) < 0 is known, not its value here
+    todo = np.arange(F)
+    tt = np.broadcast_to(_LINE_GRID, (F, _LINE_GRID.size))
+    for it in range(_LINE_MAX_ITER):
+        gg = slope(todo, tt)
+        ok = np.abs(gg) <= bound[todo, None]
+        found = ok.any(axis=1)
+        if it == 0:
+            # overshooting even at the smallest step: ψ' is round-off (Newton has converged
+            # to the noise level of h); the full step is as good as any
+            noise = ~(gg > -bound[todo, None]).any(axis=1)
+            t[todo[noise]] = 1.0
+            found |= noise
+        pick = np.argmin(np.where(ok, np.abs(gg), np.inf), axis=1)
+        t[todo[found]] = tt[found, pick[found]]
+        # narrow the bracket: largest t with ψ' > 0, smallest with ψ' < 0 (points in any order)
+        k = np.arange(todo.size)
+        pos = gg > 0.0
+        ip = np.argmax(np.where(pos, tt, -np.inf), axis=1)
+        ineg = np.argmin(np.where(pos, np.inf, tt), axis=1)
+        up = pos[k, ip] & (tt[k, ip] > lo_t[todo])
+        lo_t[todo[up]], lo_g[todo[up]] = tt[k, ip][up], gg[k, ip][up]
+        dn = ~pos[k, ineg] & (tt[k, ineg] < hi_t[todo])
+        hi_t[todo[dn]], hi_g[todo[dn]] = tt[k, ineg][dn], gg[k, ineg][dn]
+        # a bracket this narrow holds the maximiser of ψ on the line (near a group's
+        # switching point, where √ makes ψ' steep, |ψ'| may never come under the bound)
+        narrow = ~found & (hi_t[todo] - lo_t[todo] <= _LINE_BRACKET * hi_t[todo]) & (lo_t[todo] > 0.0)
+        t[todo[narrow]] = lo_t[todo[narrow]]
+        todo = todo[~(found | narrow)]
+        if not todo.size:
+            break
+        lt, lg, ht, hg = lo_t[todo], lo_g[todo], hi_t[todo], hi_g[todo]
+        fals = np.where(np.isfinite(hg), (lt * hg - ht * lg) / (hg - lg), 0.5 * (lt + ht))
+        tt = np.concatenate([lt[:, None] + (ht - lt)[:, None] * _LINE_POINTS, fals[:, None]], axis=1)
+    t[todo] = lo_t[todo]  # no point qualified: the positive end of the bracket (ψ still rises there)
+    return np.where(t > 0.0, t, lo_t)
+
+
+def _trial_batch(p, Eg, kappa, ymax, b, gamma, lam, z, step, dz, t):
+    y_t = _group_response(p, kappa, ymax, z + t[:, None] * dz)
+    h_t = b - np.einsum("fdn,fn->fd", Eg, y_t) - gamma * (lam + t[:, None] * step)
+    return np.einsum("fd,fd->f", h_t, step), y_t, h_t
+
+
+def _spd_solve(S, h):
+    """Solve S x = h frame by frame (S symmetric positive definite, (frames, d, d)); NaN where that fails."""
+    try:
+        return np.linalg.solve(S, h[:, :, None])[:, :, 0]
+    except np.linalg.LinAlgError:
+        out = np.full(h.shape, np.nan)
+        for i in range(len(h)):
+            _, x, info = _dposv(S[i], h[i])
+            if not info:
+                out[i] = x
+        return out
+
+
+def _forest_pass_batch(prob, resid, act_lo, act_hi):
+    """:func:`_forest_pass` per frame (leading frame axis)."""
+    resid = resid.copy()
+    mu_lo = np.zeros_like(resid)
+    mu_hi = np.zeros_like(resid)
+    for lev, up in zip(prob.levels_up, prob.scatter_up):
+        r = resid[:, lev]
+        use_lo = (r >= 0.0) & act_lo[:, lev]
+        use_hi = (r < 0.0) & act_hi[:, lev]
+        ml = np.where(use_lo, r, 0.0)
+        mh = np.where(use_hi, -r, 0.0)
+        mu_lo[:, lev] = ml
+        mu_hi[:, lev] = mh
+        resid[:, lev] = np.where(use_lo | use_hi, 0.0, r)
+        resid += (prob.lo * ml - prob.hi * mh) @ up
+    return resid, mu_lo, mu_hi
+
+
+def _kkt_batch(prob, E, b, gamma, M, a, lam, link_lo, link_hi, group, v, tol):
+    """:func:`_kkt` per frame; returns (a, y, kkt, s, wrong, viol_lo, viol_hi) with a leading frame axis."""
+    F = a.shape[0]
+    n = prob.n
+    at_u = a >= 1.0 - 1e-12
+    a = np.where(at_u, 1.0, a)
+    at_l = a <= 0.0
+    grad_res = prob.p * prob.c * a ** (prob.p - 1) - np.einsum("fd,fdn->fn", lam, E)
+    both_zero = np.zeros((F, n), dtype=bool)
+    viol_lo = np.zeros((F, n), dtype=bool)
+    viol_hi = np.zeros((F, n), dtype=bool)
+    prim = np.zeros(F)
+    comp = np.zeros(F)
+    extra_u = np.zeros((F, n))
+    holders = np.zeros((F, n), dtype=bool)
+    if prob.k:
+        kids, refs = prob.kids, prob.refs
+        both_zero[:, kids] = at_l[:, kids] & at_l[:, refs]
+        act_lo = link_lo | both_zero
+        act_hi = link_hi | both_zero
+        resid, mu_lo, mu_hi = _forest_pass_batch(prob, grad_res, act_lo, act_hi)
+        root = group == np.arange(n)
+        stuck = root & ~at_u & ~at_l & (resid < 0.0)
+        holders = at_u & (mu_hi > 0.0) & np.take_along_axis(stuck, group, axis=1)
+        if holders.any():
+            flat = (group + n * np.arange(F)[:, None])[holders]
+            carried = np.bincount(flat, (v * mu_hi)[holders], F * n).reshape(F, n)
+            share = np.minimum(1.0, -resid / np.where(carried > 0.0, carried, np.inf))
+            extra_u[holders] = np.take_along_axis(share, group, axis=1)[holders] * mu_hi[holders]
+            resid, mu_lo, mu_hi = _forest_pass_batch(prob, grad_res + extra_u, act_lo, act_hi)
+        slack_lo = a[:, kids] - prob.lo * a[:, refs]
+        slack_hi = prob.hi * a[:, refs] - a[:, kids]
+        prim = np.maximum(0.0, np.maximum(-slack_lo.min(axis=1), -slack_hi.min(axis=1)))
+        viol_lo[:, kids] = slack_lo < -tol
+        viol_hi[:, kids] = slack_hi < -tol
+        comp = np.maximum(np.abs(mu_lo[:, kids] * slack_lo).max(axis=1), np.abs(mu_hi[:, kids] * slack_hi).max(axis=1))
+        y_pairs = [-mu_lo[:, kids], mu_hi[:, kids]]
+    else:
+        resid = grad_res
+        y_pairs = []
+    mu_l = np.where(at_l, np.maximum(resid, 0.0), 0.0)
+    mu_u = np.where(at_u, np.maximum(-resid, 0.0), 0.0)
+    resid = resid - mu_l + mu_u
+    mu_u += extra_u
+    eq = b - np.einsum("fdn,fn->fd", E, a) - gamma * lam
+    prim = np.maximum.reduce([prim, np.abs(eq).max(axis=1, initial=0.0), -a.min(axis=1), a.max(axis=1) - 1.0])
+    scale = 1.0 + np.abs(lam).max(axis=1, initial=0.0)
+    kkt = np.maximum.reduce([np.abs(resid).max(axis=1) / scale, prim, comp / scale])
+    release = (_RELEASE_FRACTION * tol * scale)[:, None]
+    wrong = (link_lo | link_hi) & ~both_zero & (np.abs(resid) > release)
+    wrong |= holders & (np.take_along_axis(resid, group, axis=1) < -release)
+    y = np.concatenate([-lam, *y_pairs, mu_u - mu_l], axis=1)
+    s = gamma * lam * M * prob.sqrt_w
+    return a, y, kkt, s, wrong, viol_lo & ~link_lo, viol_hi & ~link_hi
 
 
 class _OsqpQP:
