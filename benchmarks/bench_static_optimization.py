@@ -19,14 +19,15 @@ of this process (the best of ``--repeats`` runs where timed repeatedly):
 * the previous algorithm of the same module (every frame through at least one
   OSQP-solved QP of the SQP, one frame at a time: ``_BATCH = False``,
   ``_QP_CONFIRMS = True``), and the largest difference of muscle forces (N);
-* the floor: the raw warm-started OSQP solve of the same QP (the SQP's Newton
-  model of the cubic at each frame's optimum, workspace kept and updated in
-  place, started from the previous frame's optimal x and y, ε = 1e-5: the first
-  QP of the SQP), update + solve only;
-* the same QPs through ``qpsolvers`` (when importable; hkf does not depend on it).
-  Measured here it is ~15–40× the raw warm-started solve per QP: it sets up and
-  factorises a new OSQP workspace for every call and cannot take the dual warm
-  start, far above the 10 % the issue allowed, so hkf calls OSQP directly;
+* the floor: the raw OSQP solve of the same QP (the SQP's Newton model of the
+  cubic at each frame's optimum, ε = 1e-5, workspace kept and updated in place),
+  warm-started at the frame's own optimum x, y: the confirming QP the previous
+  algorithm solved in every frame (update + solve only); and, for comparison,
+  warm-started at the previous frame's optimum (what a QP-only sequential
+  solver pays: hundreds of ADMM iterations);
+* the same QPs through ``qpsolvers`` (when importable; hkf does not depend on it):
+  it sets up and factorises a new OSQP workspace for every call and passes no
+  dual warm start. QPSOLVERS_NOTE below gives the measurement that decided it.
 * scipy SLSQP (:func:`hkf.testing.slsqp_reference`, exact derivatives) on
   ``--slsqp-frames`` frames of each set only (tens of seconds per frame at 161
   elements) and the largest differences from ours;
@@ -46,6 +47,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import logging  # noqa: E402
 import tempfile  # noqa: E402
+import warnings  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -149,19 +151,22 @@ def newton_qps(R, tau, res, max_force, pcsa, pairs):
     return prob, out
 
 
-def raw_osqp(prob, qps, pattern):
-    """Raw OSQP solve of each frame's QP, warm-started from the previous frame's optimum.
+def raw_osqp(prob, qps, pattern, start="own"):
+    """Raw OSQP solve of each frame's QP, the workspace kept (:class:`hkf.optimization._OsqpQP`, ε = 1e-5).
 
-    The workspace is kept (:class:`hkf.optimization._OsqpQP`, ε = 1e-5): per frame
-    the matrix values, bounds, Hessian and linear term are updated in place (OSQP
-    then refactorises its KKT matrix) and the solve is warm-started. Returns seconds
-    per frame of (update, solve) and the mean ADMM iterations.
+    Per frame the matrix values, bounds, Hessian and linear term are updated in
+    place (OSQP refactorises its KKT matrix), then the solve is warm-started (x and
+    y) from the frame's own optimum (``start="own"``: the confirming QP that the
+    previous algorithm solved in every frame, the floor of any QP-based pass) or
+    from the previous frame's (``"previous"``: a QP-only sequential solver).
+    Returns seconds per frame of (update, solve) and the mean ADMM iterations.
     """
     qp = optimization._OsqpQP(prob, pattern)
     d = prob.d
     t_update = t_solve = 0.0
     iters = 0
-    for (fd, P, q, _, _), (_, _, _, x, y) in zip(qps[1:], qps[:-1]):
+    pairs = zip(qps[1:], qps[1:] if start == "own" else qps[:-1])
+    for (fd, P, q, _, _), (_, _, _, x, y) in pairs:
         t0 = time.process_time()
         qp.l[:d] = qp.u[:d] = fd.b
         Ax = np.concatenate([fd.E.ravel()[qp._e_flat], 1.0 / (prob.sqrt_w * fd.M)])
@@ -177,8 +182,9 @@ def raw_osqp(prob, qps, pattern):
 
 
 def qpsolvers_osqp(prob, qps, eps=1e-5):
-    """Seconds per frame of the same QPs through qpsolvers (OSQP backend, the previous optimum as its
-    primal warm start: qpsolvers passes no dual one), or None where qpsolvers is not installed."""
+    """The same QPs through qpsolvers (OSQP backend, the frame's own optimum as primal warm start:
+    qpsolvers passes no dual one). Returns (seconds per frame, frames not solved) or None where
+    qpsolvers is not installed."""
     try:
         import qpsolvers
         import scipy.sparse as sp
@@ -189,14 +195,19 @@ def qpsolvers_osqp(prob, qps, eps=1e-5):
     G[np.arange(k), prob.kids], G[np.arange(k), prob.refs] = -1.0, prob.lo
     G[k + np.arange(k), prob.kids], G[k + np.arange(k), prob.refs] = 1.0, -prob.hi
     G = sp.csc_matrix(G)
-    lb = np.r_[np.zeros(n), np.full(d, -np.inf)]
-    ub = np.r_[np.ones(n), np.full(d, np.inf)]
+    lb = np.r_[np.zeros(n), np.full(d, -1e20)]
+    ub = np.r_[np.ones(n), np.full(d, 1e20)]
+    failed = 0
     t0 = time.process_time()
-    for (fd, P, q, _, _), (_, _, _, x, _) in zip(qps[1:], qps[:-1]):
-        A = sp.csc_matrix(np.hstack([fd.E, np.diag(1.0 / (prob.sqrt_w * fd.M))]))
-        qpsolvers.solve_qp(sp.diags(P).tocsc(), q, G, np.zeros(2 * k), A, fd.b, lb, ub, solver="osqp",
-                           initvals=x, eps_abs=eps, eps_rel=eps, polishing=False, verbose=False)
-    return (time.process_time() - t0) / (len(qps) - 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for fd, P, q, x, _ in qps[1:]:
+            A = sp.csc_matrix(np.hstack([fd.E, np.diag(1.0 / (prob.sqrt_w * fd.M))]))
+            sol = qpsolvers.solve_qp(sp.diags(P).tocsc(), q, G, np.zeros(2 * k), A, fd.b, lb, ub, solver="osqp",
+                                     initvals=x, eps_abs=eps, eps_rel=eps, polishing=False, verbose=False,
+                                     max_iter=optimization._OSQP_MAX_ITER)
+            failed += sol is None
+    return (time.process_time() - t0) / (len(qps) - 1), failed
 
 
 def run_benchmark(sets, max_force, pcsa, activation_pairs, slsqp_frames=2, repeats=3, solver="osqp"):
@@ -227,14 +238,19 @@ def run_benchmark(sets, max_force, pcsa, activation_pairs, slsqp_frames=2, repea
         pattern = np.any(R != 0.0, axis=0).T
         upd, sol, admm = min(raw_osqp(prob, qps, pattern) for _ in range(repeats))
         raw = upd + sol
-        print(f"  floor, raw warm-started OSQP on the same QP: {1e3 * raw:.3f} ms/frame ({1 / raw:.0f} frames/s): "
-              f"update + refactorisation {1e3 * upd:.3f} ms, solve {1e3 * sol:.3f} ms ({admm:.0f} ADMM "
-              f"iterations); hkf is {elapsed / frames / raw:.2f}x that")
+        print(f"  floor, raw OSQP on the same QP warm-started at its optimum: {1e3 * raw:.3f} ms/frame "
+              f"({1 / raw:.0f} frames/s; update + refactorisation {1e3 * upd:.3f} ms, solve {1e3 * sol:.3f} ms, "
+              f"{admm:.0f} ADMM iterations); hkf is {elapsed / frames / raw:.1f}x that")
+        upd_p, sol_p, admm_p = raw_osqp(prob, qps, pattern, start="previous")
+        print(f"    warm-started at the previous frame's optimum instead: {1e3 * (upd_p + sol_p):.3f} ms/frame "
+              f"({admm_p:.0f} ADMM iterations)")
         via = qpsolvers_osqp(prob, qps)
         if via is None:
             print("  qpsolvers: skipped (not installed)")
         else:
-            print(f"  same QPs through qpsolvers (OSQP): {1e3 * via:.3f} ms/frame, {via / raw:.0f}x the raw solve")
+            print(f"  the same QPs through qpsolvers (OSQP, primal warm start at the optimum): {1e3 * via[0]:.3f} "
+                  f"ms/frame, {via[0] / raw:.0f}x the raw warm-started solve; {via[1]} of {frames - 1} not solved")
+            via = via[0]
         figures = {"fps": fps, "previous_fps": frames / old_elapsed, "raw_osqp_s": raw, "qpsolvers_s": via,
                    "max_dF_feasible": dF[feas].max(initial=0), "max_dF_reserves": dF[~feas].max(initial=0)}
         if slsqp_frames:

@@ -1,4 +1,4 @@
-"""A 1500-frame trial from markers to tibial forces, both contact conditions (target < 10 s).
+"""A 1500-frame trial through the ``hkf run`` path, writing included, both contact conditions (target < 10 s).
 
 Usage: python benchmarks/bench_trial.py [PATH/TO/opensim_gait2354_subject01]
 
@@ -6,9 +6,13 @@ The real Gait2354 walk (151 frames, 60 Hz) is repeated 10 times (1510 frames;
 the joins are not smooth, which only matters for timing) and run through marker
 processing, kinematics, inverse dynamics, static optimization (161 elements,
 all pairs) and the tibial force, without and with a normative thigh–calf contact
-(walking never reaches its onset, so the second condition costs the same).
-Single-threaded BLAS. Baseline in the same run: the thesis' reported 1.5 h
-for such a trial (fmincon with MultiStart) and our own inverse dynamics alone.
+(walking never reaches its onset, so the second condition costs the same), then
+written as ``hkf run`` writes it (CSV and STO per condition, the PNG plot, the
+summary CSV) to a temporary folder. Single-threaded BLAS; wall and CPU time of
+this process (the CPU time is what one core costs on a shared machine). Static
+optimization alone (both conditions, the same arrays) is timed again afterwards
+and its share printed. Baseline in the same run: the thesis' reported 1.5 h for
+such a trial (fmincon with MultiStart) and our own inverse dynamics alone.
 """
 
 import os
@@ -18,6 +22,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import logging
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -29,7 +34,9 @@ from hkf.dynamics import inverse_dynamics
 from hkf.io import read_trc
 from hkf.kinematics import calibrate_static, load_markerset, model_kinematics, segment_poses
 from hkf.model import build_model
-from hkf.study import analyse_trial
+from hkf.muscle_forces import activation_pairs
+from hkf.optimization import solve_static_optimization
+from hkf.study import analyse_trial, summarise, write_summary, write_trial
 from hkf.trial import read_force_plates
 from hkf.urdf_gen.subject import Subject
 
@@ -50,12 +57,12 @@ def main(argv=None):
         return 1
     static = read_trc(data / "subject01_static.trc")
     walk = tiled(read_trc(data / "subject01_walk1.trc"), 10)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     markerset = load_markerset("gait2354")
     cal = calibrate_static(static, markerset)  # as hkf run with geometry_from_static = true
     model = build_model(cal.subject(Subject(sex="male", height_m=1.80, mass_kg=72.6)))
     kin = model_kinematics(segment_poses(walk, cal), model)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     grf = {"file": str(data / "subject01_walk1_grf.mot"), "body": "foot",
            "force": ["ground_force_vx", "ground_force_vy", "ground_force_vz"],
            "cop": ["ground_force_px", "ground_force_py", "ground_force_pz"],
@@ -65,17 +72,34 @@ def main(argv=None):
     plate = replace(plate, force_n=np.tile(plate.force_n, (10, 1)), cop_m=np.tile(plate.cop_m, (10, 1)),
                     free_moment_nm=np.tile(plate.free_moment_nm, (10, 1)))
     pairs = normative_contact(model, "FS").pairs(model, kin.q)
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     result = analyse_trial(model, kin, name="bench", wrenches=[plate], contact_pairs=pairs)
-    t3 = time.perf_counter()
+    t3, c3 = time.perf_counter(), time.process_time()
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = summarise(result)
+        paths = write_trial(result, tmp) + [write_summary(rows, Path(tmp) / "bench_summary.csv")]
+        t4, c4 = time.perf_counter(), time.process_time()
+    so = 0.0
+    m = model.muscles
+    for c in result.conditions.values():  # static optimization alone, on the arrays analyse_trial gave it
+        cols = [model.v_index[name] for name in c.muscles.balanced]
+        s0 = time.process_time()
+        solve_static_optimization(c.muscles.moment_arms_m, c.loads.tau[:, cols], m.max_force_n(30.0), m.pcsa_m2,
+                                  activation_pairs=activation_pairs(model))
+        so += time.process_time() - s0
+    t5 = time.perf_counter()
     inverse_dynamics(model, kin.q, kin.v, kin.a, [plate])
-    t4 = time.perf_counter()
+    t6 = time.perf_counter()
     n = len(kin.q)
     print(f"frames: {n}")
-    print(f"markers → model, q, v, a:         {t1 - t0:6.2f} s")
-    print(f"both conditions (ID, SO, tibial): {t3 - t2:6.2f} s")
-    print(f"total markers → tibial forces:    {t3 - t0:6.2f} s   (target < 10 s)")
-    print(f"baseline: inverse dynamics alone  {t4 - t3:6.2f} s; thesis (fmincon + MultiStart) ~5400 s")
+    print("                                     wall      CPU")
+    print(f"markers → model, q, v, a:         {t1 - t0:6.2f} s {c1 - c0:6.2f} s")
+    print(f"contact pairs:                    {t2 - t1:6.2f} s {c2 - c1:6.2f} s")
+    print(f"both conditions (ID, SO, tibial): {t3 - t2:6.2f} s {c3 - c2:6.2f} s   (static optimization alone "
+          f"{so:.2f} s CPU)")
+    print(f"writing ({len(paths)} files, plot included):  {t4 - t3:6.2f} s {c4 - c3:6.2f} s")
+    print(f"total, hkf run path:              {t4 - t0:6.2f} s {c4 - c0:6.2f} s   (target < 10 s)")
+    print(f"baseline: inverse dynamics alone  {t6 - t5:6.2f} s; thesis (fmincon + MultiStart) ~5400 s")
     feasible = np.mean([c.muscles.solution.feasible.mean() for c in result.conditions.values()])
     print(f"feasible frames: {100 * feasible:.0f} %")
     return 0

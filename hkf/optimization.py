@@ -126,6 +126,9 @@ _BATCH_FRAMES = 256  # frames solved together (memory ~ 30 kB per frame and arra
 _STAGE_STRIDE = 4  # cold starts every 4th frame of a batch, then warm starts from 2, then 1 frame back
 # first trial steps of the batched dual line search: 0.9 … 0.1, then 1e-2 … 1e-15 ...
 _LINE_GRID = np.concatenate([np.linspace(0.9, 0.1, 9), 10.0 ** -np.arange(2.0, 16.0)])
+_LINE_LINEAR = 9  # its points down to 0.1, enough when ψ'(1) ≥ −_LINE_MILD ψ'(0)
+_LINE_MILD = 30.0
+_LINE_DECADES = 10.0 ** -np.arange(1.0, 14.0)  # below the smallest step tried, while ψ' < 0 there
 _LINE_POINTS = np.linspace(0.0, 1.0, 14)[1:-1]  # ... then these fractions of the bracket,
 _LINE_BRACKET = 0.1  # until it is this narrow (relative to its upper end)
 #: True: every frame solves at least one QP, even when the exact solve at the start's
@@ -999,31 +1002,43 @@ def _solve_linked_batch(prob, E, b, gamma, link_lo, link_hi, lam0):
 
 
 def _dual_newton_batch(p, Eg, kappa, ymax, b, gamma, lam):
-    """:func:`_dual_newton` per frame (Eg: (frames, dofs, groups)); iterations stop frame by frame."""
+    """:func:`_dual_newton` per frame (Eg: (frames, dofs, groups)); iterations stop frame by frame.
+
+    The working arrays hold the frames still iterating; they are packed (and the
+    finished frames written out) only when some frame finishes.
+    """
+    F, d = b.shape
     lam = lam.copy()
     z = np.einsum("fd,fdn->fn", lam, Eg)
     y = _group_response(p, kappa, ymax, z)
     h = b - np.einsum("fdn,fn->fd", Eg, y) - gamma * lam
     hn = np.abs(h).max(axis=1)
-    d = b.shape[1]
     diag = np.arange(d)
+    idx = np.arange(F)  # frames of the working rows
+    Ea, ka, ym, ba, ga, la, za, ya, ha, hna = Eg, kappa, ymax, b, gamma, lam.copy(), z, y.copy(), h, hn.copy()
+    iv, cp = 1.0 / (p * kappa), (ymax * ymax if p == 3 else ymax)  # for _response_batch
     for it in range(_DUAL_MAX_ITER):
-        act = np.flatnonzero(hn > _DUAL_TOL)
-        if not act.size:
-            break
-        if act.size <= _DUAL_TAIL < len(b):
+        done = hna <= _DUAL_TOL
+        if done.any():
+            lam[idx[done]], y[idx[done]], hn[idx[done]] = la[done], ya[done], hna[done]
+            go = ~done
+            if not go.any():
+                idx = idx[go]
+                break
+            idx = idx[go]
+            Ea, ka, ym, ba, ga, la, za, ya, ha, hna, iv, cp = (
+                x[go] for x in (Ea, ka, ym, ba, ga, la, za, ya, ha, hna, iv, cp))
+        if idx.size <= _DUAL_TAIL < F:
             # the last few frames go on one at a time (cheaper than batched steps of one)
-            for i in act:
-                lam[i], y[i], hn[i] = _dual_newton(p, Eg[i], kappa[i], ymax[i], b[i], gamma[i], lam[i], z[i],
-                                                   _DUAL_MAX_ITER - it)
+            for j, i in enumerate(idx):
+                la[j], ya[j], hna[j] = _dual_newton(p, Ea[j], ka[j], ym[j], ba[j], ga[j], la[j], za[j],
+                                                    _DUAL_MAX_ITER - it)
             break
-        Ea, ka, ym, ba, ga = Eg[act], kappa[act], ymax[act], b[act], gamma[act]
-        ya, ha, la, za = y[act], h[act], lam[act], z[act]
         free = (ya > 0.0) & (ya < ym)
         if p == 3:
-            D = free / (6.0 * ka * np.maximum(ya, 1e-12))
+            D = free * iv / (2.0 * np.maximum(ya, 1e-12))  # 1 / (6 κ y)
         else:
-            D = free * (0.5 / ka)
+            D = free * iv  # 1 / (2 κ)
         S = np.einsum("fdn,fen->fde", Ea * D[:, None, :], Ea)
         S[:, diag, diag] += ga
         step = _spd_solve(S, ha)
@@ -1033,27 +1048,30 @@ def _dual_newton_batch(p, Eg, kappa, ymax, b, gamma, lam):
             step[bad] = ha[bad] / S[bad][:, diag, diag]
             slope0[bad] = np.einsum("fd,fd->f", ha[bad], step[bad])
         dz = np.einsum("fd,fdn->fn", step, Ea)
-        t = np.ones(act.size)
-        g_t, y_t, h_t = _trial_batch(p, Ea, ka, ym, ba, ga, la, za, step, dz, t)
-        need = np.flatnonzero(g_t < -_SLOPE_ETA * slope0)
-        if need.size:
-            r = need
-            t[r] = _line_search_batch(p, ka[r], ym[r], ba[r], ga[r], la[r], za[r], step[r], dz[r], slope0[r])
-            g_t[r], y_t[r], h_t[r] = _trial_batch(p, Ea[r], ka[r], ym[r], ba[r], ga[r], la[r], za[r], step[r], dz[r],
+        t = np.ones(idx.size)
+        g_t, y_t, h_t = _trial_batch(p, Ea, iv, cp, ba, ga, la, za, step, dz, t)
+        r = np.flatnonzero(g_t < -_SLOPE_ETA * slope0)
+        if r.size:
+            t[r] = _line_search_batch(p, iv[r], cp[r], ba[r], ga[r], la[r], za[r], step[r], dz[r], slope0[r],
+                                      g_t[r])
+            g_t[r], y_t[r], h_t[r] = _trial_batch(p, Ea[r], iv[r], cp[r], ba[r], ga[r], la[r], za[r], step[r], dz[r],
                                                   t[r])
-        lam[act] = la + t[:, None] * step
-        z[act] = za + t[:, None] * dz
-        y[act], h[act] = y_t, h_t
-        hn[act] = np.abs(h_t).max(axis=1)
+        la = la + t[:, None] * step
+        za = za + t[:, None] * dz
+        ya, ha = y_t, h_t
+        hna = np.abs(h_t).max(axis=1)
+    if idx.size:  # not converged within the iterations (or finished one at a time)
+        lam[idx], y[idx], hn[idx] = la, ya, hna
     return lam, y, hn
 
 
-def _line_search_batch(p, kappa, ymax, b, gamma, lam, z, step, dz, slope0):
-    """Step t in (0, 1) with |ψ'(t)| ≤ η ψ'(0) per frame, where ψ'(1) < −η ψ'(0) (the full step overshoots).
+def _line_search_batch(p, inv, cap, b, gamma, lam, z, step, dz, slope0, g1):
+    """Step t in (0, 1) with |ψ'(t)| ≤ η ψ'(0) per frame, where ψ'(1) = g1 < −η ψ'(0) (the full step overshoots).
 
     ψ'(t) = h(t)·Δ = c0 − c1·t − dz·y(z + t·dz) decreases (ψ is concave). It is
     evaluated on :data:`_LINE_GRID` first (0.9 … 0.1, then geometric down to 1e-15:
-    steps from multipliers of large reserves overshoot by orders of magnitude), then
+    steps from multipliers of large reserves overshoot by orders of magnitude; 0.9 …
+    0.1 only where the overshoot is mild), then
     on :data:`_LINE_POINTS` of the bracket found plus its regula-falsi point, until a
     point qualifies (the one of smallest |ψ'| is taken) or the bracket is narrower than
     :data:`_LINE_BRACKET` (its lower end is taken: ψ still rises there, and the
@@ -1064,20 +1082,20 @@ def _line_search_batch(p, kappa, ymax, b, gamma, lam, z, step, dz, slope0):
     bound = _SLOPE_ETA * slope0
 
     def slope(i, tt):  # ψ' of frames i at steps tt (frames, points)
-        y = _group_response(p, kappa[i, None, :], ymax[i, None, :], z[i, None, :] + tt[:, :, None] * dz[i, None, :])
+        y = _response_batch(p, inv[i, None, :], cap[i, None, :], z[i, None, :] + tt[:, :, None] * dz[i, None, :])
         return c0[i, None] - c1[i, None] * tt - np.einsum("fn,ftn->ft", dz[i], y)
 
     F = slope0.size
     t = np.zeros(F)
     lo_t, lo_g = np.zeros(F), slope0.copy()
-    hi_t, hi_g = np.ones(F), np.full(F, np.nan)  # ψ'(1) < 0 is known, not its value here
-    todo = np.arange(F)
-    tt = np.broadcast_to(_LINE_GRID, (F, _LINE_GRID.size))
-    for it in range(_LINE_MAX_ITER):
+    hi_t, hi_g = np.ones(F), g1.copy()
+
+    def update(todo, tt, first):
+        """Evaluate ψ' at tt for frames todo, take qualifying steps, narrow brackets; returns frames left."""
         gg = slope(todo, tt)
         ok = np.abs(gg) <= bound[todo, None]
         found = ok.any(axis=1)
-        if it == 0:
+        if first:
             # overshooting even at the smallest step: ψ' is round-off (Newton has converged
             # to the noise level of h); the full step is as good as any
             noise = ~(gg > -bound[todo, None]).any(axis=1)
@@ -1098,18 +1116,43 @@ def _line_search_batch(p, kappa, ymax, b, gamma, lam, z, step, dz, slope0):
         # switching point, where √ makes ψ' steep, |ψ'| may never come under the bound)
         narrow = ~found & (hi_t[todo] - lo_t[todo] <= _LINE_BRACKET * hi_t[todo]) & (lo_t[todo] > 0.0)
         t[todo[narrow]] = lo_t[todo[narrow]]
-        todo = todo[~(found | narrow)]
+        return todo[~(found | narrow)]
+
+    # a mild overshoot (ψ'(1) ≥ −30 ψ'(0): the secant puts the step above ~0.03) needs no small steps
+    mild = g1 >= -_LINE_MILD * slope0
+    todo = []
+    for rows, grid in ((np.flatnonzero(mild), _LINE_GRID[:_LINE_LINEAR]), (np.flatnonzero(~mild), _LINE_GRID)):
+        if rows.size:
+            todo.append(update(rows, np.broadcast_to(grid, (rows.size, grid.size)), grid.size == _LINE_GRID.size))
+    todo = np.concatenate(todo)
+    for _ in range(_LINE_MAX_ITER - 1):
         if not todo.size:
             break
-        lt, lg, ht, hg = lo_t[todo], lo_g[todo], hi_t[todo], hi_g[todo]
-        fals = np.where(np.isfinite(hg), (lt * hg - ht * lg) / (hg - lg), 0.5 * (lt + ht))
-        tt = np.concatenate([lt[:, None] + (ht - lt)[:, None] * _LINE_POINTS, fals[:, None]], axis=1)
+        # no rising point yet (ψ' < 0 down to the smallest step tried): decades below it
+        low = lo_t[todo] == 0.0
+        rest = []
+        if low.any():
+            rows = todo[low]
+            rest.append(update(rows, hi_t[rows, None] * _LINE_DECADES, True))
+        rows = todo[~low]
+        if rows.size:
+            lt, lg, ht, hg = lo_t[rows], lo_g[rows], hi_t[rows], hi_g[rows]
+            fals = (lt * hg - ht * lg) / (hg - lg)
+            rest.append(update(rows, np.concatenate([lt[:, None] + (ht - lt)[:, None] * _LINE_POINTS,
+                                                     fals[:, None]], axis=1), False))
+        todo = np.concatenate(rest)
     t[todo] = lo_t[todo]  # no point qualified: the positive end of the bracket (ψ still rises there)
     return np.where(t > 0.0, t, lo_t)
 
 
-def _trial_batch(p, Eg, kappa, ymax, b, gamma, lam, z, step, dz, t):
-    y_t = _group_response(p, kappa, ymax, z + t[:, None] * dz)
+def _response_batch(p, inv, cap, z):
+    """:func:`_group_response` from inv = 1/(p κ) and cap = ymax^(p−1): y = clip(z·inv, 0, cap)^(1/(p−1))."""
+    y = np.clip(z * inv, 0.0, cap)
+    return np.sqrt(y, out=y) if p == 3 else y
+
+
+def _trial_batch(p, Eg, inv, cap, b, gamma, lam, z, step, dz, t):
+    y_t = _response_batch(p, inv, cap, z + t[:, None] * dz)
     h_t = b - np.einsum("fdn,fn->fd", Eg, y_t) - gamma * (lam + t[:, None] * step)
     return np.einsum("fd,fd->f", h_t, step), y_t, h_t
 
