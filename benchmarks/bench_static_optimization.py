@@ -27,7 +27,11 @@ of this process (the best of ``--repeats`` runs where timed repeatedly):
   solver pays: hundreds of ADMM iterations);
 * the same QPs through ``qpsolvers`` (when importable; hkf does not depend on it):
   it sets up and factorises a new OSQP workspace for every call and passes no
-  dual warm start. QPSOLVERS_NOTE below gives the measurement that decided it.
+  dual warm start. Measured on the real walk (this benchmark, one core): 17.7
+  ms/frame on sagittal_knee and 23.6 on thesis9, 24–25× the raw warm-started
+  solve (0.70 and 0.99 ms), and 22 resp. 94 of the 150 QPs not solved within
+  2000 ADMM iterations. The issue allowed qpsolvers if it cost < 10 %; it costs
+  ~2400 %, so the dependency stays dropped and hkf calls OSQP and ProxQP directly;
 * scipy SLSQP (:func:`hkf.testing.slsqp_reference`, exact derivatives) on
   ``--slsqp-frames`` frames of each set only (tens of seconds per frame at 161
   elements) and the largest differences from ours;

@@ -122,7 +122,7 @@ _DUAL_TOL = 1e-13  # moment-row residual (fraction of M_j) ending the dual Newto
 _DUAL_TAIL = 4  # batched dual Newton: frames left that finish one at a time
 _OSQP_MAX_ITER = 2000
 _BIG = 1e20  # "infinite" bound for ProxQP
-_BATCH_FRAMES = 256  # frames solved together (memory ~ 30 kB per frame and array)
+_BATCH_FRAMES = 256  # frames solved together (~12 kB per frame for each (dofs, elements) array)
 _STAGE_STRIDE = 4  # cold starts every 4th frame of a batch, then warm starts from 2, then 1 frame back
 # first trial steps of the batched dual line search: 0.9 … 0.1, then 1e-2 … 1e-15 ...
 _LINE_GRID = np.concatenate([np.linspace(0.9, 0.1, 9), 10.0 ** -np.arange(2.0, 16.0)])
@@ -131,8 +131,9 @@ _LINE_MILD = 30.0
 _LINE_DECADES = 10.0 ** -np.arange(1.0, 14.0)  # below the smallest step tried, while ψ' < 0 there
 _LINE_POINTS = np.linspace(0.0, 1.0, 14)[1:-1]  # ... then these fractions of the bracket,
 _LINE_BRACKET = 0.1  # until it is this narrow (relative to its upper end)
-#: True: every frame solves at least one QP, even when the exact solve at the start's
-#: active set already meets the KKT tolerance (tests use it to exercise the QP solvers).
+#: True: no batched solve, and every frame solves at least one QP even when the exact solve
+#: at the start's active set already meets the KKT tolerance (the algorithm before the
+#: batched solve; tests use it to exercise the QP solvers, the benchmark as its baseline).
 _QP_CONFIRMS = False
 #: False: frames one at a time (SQP from the previous frame's solution), as before the batched polish.
 _BATCH = True
