@@ -14,19 +14,21 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..coordinates import ANKLE_FRAME_JOINT, JOINTS, KNEE_ANTERIOR_PER_RAD, KNEE_TRANSLATION
+from ..coordinates import ANKLE_FRAME_JOINT, BODY_LINKS, JOINTS, KNEE_ANTERIOR_PER_RAD, KNEE_TRANSLATION
+from .meshes import mesh_folder_name, visual_xml, write_meshes
 from .spec import ModelSpec, sidecar_path
 
 log = logging.getLogger(__name__)
-
 
 
 def _v(x) -> str:
     return " ".join(repr(float(c)) for c in x)
 
 
-def urdf_xml(spec: ModelSpec) -> str:
-    """URDF document of the subject model (SI units, body frames of SPEC §1)."""
+def urdf_xml(spec: ModelSpec, mesh_folder: str | None = None) -> str:
+    """URDF document of the subject model (SI units, body frames of SPEC §1); with ``mesh_folder``
+    (relative to the URDF, e.g. ``NAME_meshes``) each body link gets a ``<visual>`` and
+    ``<collision>`` mesh ``mesh_folder/BODY.stl`` (:mod:`hkf.urdf_gen.meshes`)."""
     lines = [
         '<?xml version="1.0"?>',
         f"<!-- hkf subject model: {spec.subject.sex}, {spec.subject.height_m} m, {spec.subject.mass_kg} kg; "
@@ -50,6 +52,7 @@ def urdf_xml(spec: ModelSpec) -> str:
                 (("ixx", (0, 0)), ("ixy", (0, 1)), ("ixz", (0, 2)), ("iyy", (1, 1)), ("iyz", (1, 2)), ("izz", (2, 2)))
             ) + "/>",
             "    </inertial>",
+            *(visual_xml(link, mesh_folder) if mesh_folder and link in BODY_LINKS else []),
             "  </link>",
         ]
     for joint in JOINTS:
@@ -82,16 +85,19 @@ def urdf_xml(spec: ModelSpec) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_model(spec: ModelSpec, urdf_path: str | Path) -> tuple[Path, Path]:
-    """Write ``NAME.urdf`` and its sidecar ``NAME.hkf.json``; returns both paths."""
+def write_model(spec: ModelSpec, urdf_path: str | Path, meshes: bool = True) -> tuple[Path, Path]:
+    """Write ``NAME.urdf`` and its sidecar ``NAME.hkf.json`` (and, with ``meshes``, the segment
+    meshes ``NAME_meshes/BODY.stl`` that the URDF refers to); returns the URDF and sidecar paths."""
     urdf_path = Path(urdf_path)
     if urdf_path.suffix != ".urdf":
         raise ValueError(f"{urdf_path}: output file must end in .urdf")
-    xml = urdf_xml(spec)
+    xml = urdf_xml(spec, mesh_folder_name(urdf_path) if meshes else None)
     side = spec.to_json()
     urdf_path.parent.mkdir(parents=True, exist_ok=True)
     urdf_path.write_text(xml, encoding="utf-8")
     sidecar = sidecar_path(urdf_path)
     sidecar.write_text(side, encoding="utf-8")
+    if meshes:
+        write_meshes(spec, urdf_path)
     log.info("wrote %s and %s", urdf_path, sidecar)
     return urdf_path, sidecar
