@@ -30,6 +30,7 @@ def cmd_urdf(args) -> int:
     from .outputs import output_files
     from .modeldata import load_donor_model
     from .urdf_gen.build import build_model_spec
+    from .urdf_gen.meshes import mesh_files, mesh_folder_name
     from .urdf_gen.urdf import sidecar_path, write_model
 
     out = Path(args.output)
@@ -37,9 +38,12 @@ def cmd_urdf(args) -> int:
         raise SubjectError(f"-o {out}: the output must be DIR/NAME.urdf")
     subject = _subject_from_args(args)
     spec = build_model_spec(subject, load_donor_model())  # validates everything before anything is written
-    names = [out.name, sidecar_path(out).name]
-    with output_files(out.parent, names) as tmp:  # URDF and sidecar replaced together
-        write_model(spec, tmp / out.name)
+    meshes = not args.no_meshes
+    names = [out.name, sidecar_path(out).name] + (mesh_files(out) if meshes else [])
+    with output_files(out.parent, names) as tmp:  # URDF, sidecar and meshes replaced together
+        write_model(spec, tmp / out.name, meshes=meshes)
+        if meshes:  # the folder the meshes are renamed into
+            (out.parent / mesh_folder_name(out)).mkdir(exist_ok=True)
     for name in names:
         print(f"wrote {out.parent / name}")
     print(f"scaling: {spec.scaling_method}")
@@ -223,6 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mass", type=float, help="body mass in kg")
     p.add_argument("--subject", help="subject TOML (sex, height_m, mass_kg, anthropometrics, landmarks)")
     p.add_argument("-o", "--output", required=True, help="DIR/NAME.urdf")
+    p.add_argument("--no-meshes", action="store_true",
+                   help="no segment meshes (by default NAME_meshes/BODY.stl beside the URDF, its <visual>/<collision>)")
     p.set_defaults(func=cmd_urdf)
 
     p = sub.add_parser("id", help="inverse dynamics of a lab trial (TRIAL.toml) to STO/CSV")

@@ -106,7 +106,7 @@ def test_fallback_swap_and_recovery_of_an_interrupted_one(tmp_path, monkeypatch)
 def test_urdf_and_sidecar_written_together(tmp_path, capsys):
     out = tmp_path / "models" / "S01.urdf"
     assert main(["urdf", "--sex", "female", "--height", "1.65", "--mass", "60", "-o", str(out)]) == 0
-    assert sorted(p.name for p in out.parent.iterdir()) == ["S01.hkf.json", "S01.urdf"]  # no temporary left
+    assert sorted(p.name for p in out.parent.iterdir()) == ["S01.hkf.json", "S01.urdf", "S01_meshes"]  # no temporary left
 
 
 # The writing path of hkf.cli.main (SIGTERM as interrupt, output_folder) with a cheap workload. It
