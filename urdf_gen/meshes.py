@@ -138,10 +138,10 @@ def _foot(spec) -> list:
 def _patella(spec) -> list:
     points = _path_points(spec, "patella")
     proximal = points.mean(axis=0) if len(points) else np.array([0.01, 0.045, 0.0])
-    size = np.linalg.norm(proximal)
-    return [_hull((np.zeros(3), 0.2 * size), (proximal, 0.35 * size),
-                  (proximal * np.array([1.0, 0.6, 1.0]) + [0.0, 0.0, 0.25 * size], 0.3 * size),
-                  (proximal * np.array([1.0, 0.6, 1.0]) - [0.0, 0.0, 0.25 * size], 0.3 * size))]
+    size = np.linalg.norm(proximal)  # distal pole (the frame origin) to the quadriceps tendon
+    side = np.array([0.0, 0.0, 0.4 * size])
+    return [_hull((np.zeros(3), 0.12 * size), (0.9 * proximal, 0.18 * size),
+                  (0.55 * proximal + side, 0.15 * size), (0.55 * proximal - side, 0.15 * size))]
 
 
 _BUILDERS = {"pelvis": _pelvis, "femur": _femur, "tibia": _tibia, "foot": _foot, "patella": _patella}
