@@ -212,6 +212,25 @@ def cmd_batch(args) -> int:
         if path is not None:
             print(f"wrote {path}")
     return 1 if result.failed else 0
+def cmd_view(args) -> int:
+    from .errors import HkfError
+    from .outputs import read_manifest
+    from .viewer import write_viewer_html
+
+    source = Path(args.source)
+    out = Path(args.output or (source.stem if source.is_file() else source.resolve().name) + ".html")
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise HkfError(f"-o {out}: the output must be FILE.html")
+    if read_manifest(out.resolve().parent) is not None:  # a file added there would break its manifest
+        raise HkfError(f"-o {out}: that folder is an hkf output folder; write the page elsewhere")
+    trial = pairs = None
+    if args.trial or source.suffix == ".toml":  # the trial's motion, plates and the contact hkf run used
+        args.trial = args.trial or str(source)
+        trial, pairs, _ = _trial_and_contact(args)
+    path = write_viewer_html(trial if source.suffix == ".toml" else source, out, model=args.model, trial=trial,
+                             contact_pairs=pairs, max_frames=args.max_frames)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a web browser (no server needed)")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -271,6 +290,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-resume", action="store_true", help="rerun jobs that finished in an earlier run")
     p.add_argument("--plots", action="store_true", help="also write each trial's PNG plot")
     p.set_defaults(func=cmd_batch)
+    p = sub.add_parser("view", help="one self-contained HTML page that animates a trial (opens with no server)")
+    p.add_argument("source", help="output folder of hkf run or hkf demo, or a trial file TRIAL.toml (motion only)")
+    p.add_argument("-o", "--output", help="FILE.html (default ./NAME.html, NAME the folder or trial file)")
+    p.add_argument("--trial", help="with an hkf run folder: its TRIAL.toml, for the pelvis motion and ground reaction")
+    p.add_argument("--model", help="NAME.urdf of the subject (default: the folder's URDF or the trial's subject)")
+    p.add_argument("--max-frames", type=int, default=2000, help="longer trials show every k-th frame (default 2000)")
+    p.set_defaults(func=cmd_view)
     return parser
 
 
