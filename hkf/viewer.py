@@ -149,7 +149,7 @@ def _from_result(result, wrenches=None, contact_pairs=None) -> _Trial:
         for c in result.conditions.values()
     ]
     notes = [] if ground else ["no ground reaction given"]
-    return _Trial(result.name, np.asarray(result.time_s), np.asarray(result.q), ground, contact, conditions, notes,
+    return _Trial(result.name, np.asarray(result.motion.time_s), np.asarray(result.motion.q), ground, contact, conditions, notes,
                   bool(result.synthetic))
 
 
@@ -160,7 +160,7 @@ def _from_trial_inputs(trial, contact_pairs=None) -> _Trial:
     ground, _ = _arrows_of(trial.plates)
     _, contact = _arrows_of(pairs)
     kin = trial.kinematics
-    return _Trial(trial.name, np.asarray(kin.time), np.asarray(kin.q), ground, contact, [],
+    return _Trial(trial.name, np.asarray(kin.time_s), np.asarray(kin.q), ground, contact, [],
                   ["motion and measured loads only: no muscle or tibial force (view the hkf run output folder "
                    "with --trial for them)"])
 
@@ -188,8 +188,8 @@ def _read_tables(folder: Path) -> dict:
         series = read_sto(path)
         entry = tables.setdefault(trial, {}).setdefault(condition, [None, {}, None])
         if entry[0] is None:
-            entry[0] = series.time
-        elif len(entry[0]) != len(series.time) or not np.allclose(entry[0], series.time):
+            entry[0] = series.time_s
+        elif len(entry[0]) != len(series.time_s) or not np.allclose(entry[0], series.time_s):
             log.warning("viewer: %s has other times than the %s tables before it; skipped", path, trial)
             continue
         for label in series.labels:
@@ -200,7 +200,7 @@ def _read_tables(folder: Path) -> dict:
 
 
 def _q_from_columns(model, columns: dict, in_degrees, where: str) -> np.ndarray:
-    from .model import COORDINATES
+    from .coordinates import COORDINATES
 
     missing = [c for c in COORDINATES if c not in columns]
     if missing:
@@ -347,7 +347,7 @@ def _body_poses(model, q: np.ndarray) -> np.ndarray:
     import pinocchio as pin
     from scipy.spatial.transform import Rotation
 
-    from .muscles import path_model, patella_pose
+    from .muscles import patella_pose
 
     pm = model.pin_model
     data = pm.createData()
@@ -360,7 +360,7 @@ def _body_poses(model, q: np.ndarray) -> np.ndarray:
         for k, f in enumerate(frames):
             R[i, k] = data.oMf[f].rotation
             p[i, k] = data.oMf[f].translation
-    origin, R_pt, _, _ = patella_pose(path_model(model), q[:, model.q_index["knee_flexion"]])
+    origin, R_pt, _, _ = patella_pose(model.paths, q[:, model.q_index["knee_flexion"]])
     R[:, 4] = R[:, 2] @ R_pt
     p[:, 4] = p[:, 2] + np.einsum("fij,fj->fi", R[:, 2], origin)
     quat = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(F, 5, 4)

@@ -133,7 +133,7 @@ def test_tables_without_the_motion_hold_the_pelvis_and_decimate(demo, motion, tm
     poses = _decode(trial["poses"], "<f4", 35).reshape(trial["frames"], 5, 7)
     assert np.allclose(poses[:, 0, :3], 0) and np.allclose(poses[:, 0, 3:], [0, 0, 0, 1])
     time = np.frombuffer(base64.b64decode(trial["time"]), "<f4")
-    assert np.allclose(time, read_sto(folder / "squat_contact.sto").time[::stride])
+    assert np.allclose(time, read_sto(folder / "squat_contact.sto").time_s[::stride])
 
 
 def test_bad_sources_are_one_line_errors(demo, tmp_path, capsys):
