@@ -40,10 +40,17 @@ def cmd_urdf(args) -> int:
     spec = build_model_spec(subject, load_donor_model())  # validates everything before anything is written
     meshes = not args.no_meshes
     names = [out.name, sidecar_path(out).name] + (mesh_files(out) if meshes else [])
-    with output_files(out.parent, names) as tmp:  # URDF, sidecar and meshes replaced together
+    osim = out.with_suffix(".osim").name if args.osim else None
+    with output_files(out.parent, names + ([osim] if osim else [])) as tmp:  # URDF, sidecar, meshes, .osim together
         write_model(spec, tmp / out.name, meshes=meshes)
         if meshes:  # the folder the meshes are renamed into
             (out.parent / mesh_folder_name(out)).mkdir(exist_ok=True)
+        if osim:
+            from .model import HkfModel
+            from .opensim_export import write_osim
+
+            write_osim(HkfModel.from_spec(spec), tmp / osim)
+    names += [osim] if osim else []
     for name in names:
         print(f"wrote {out.parent / name}")
     print(f"scaling: {spec.scaling_method}")
@@ -248,6 +255,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="DIR/NAME.urdf")
     p.add_argument("--no-meshes", action="store_true",
                    help="no segment meshes (by default NAME_meshes/BODY.stl beside the URDF, its <visual>/<collision>)")
+    p.add_argument("--osim", action="store_true",
+                   help="also write DIR/NAME.osim, the model for OpenSim 4.x (hkf's coordinate names and signs)")
     p.set_defaults(func=cmd_urdf)
 
     p = sub.add_parser("id", help="inverse dynamics of a lab trial (TRIAL.toml) to STO/CSV")

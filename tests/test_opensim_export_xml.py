@@ -67,3 +67,14 @@ def test_every_path_point_and_wrap_references_what_exists(model, root):
 def test_write_needs_osim_suffix(model, tmp_path):
     with pytest.raises(ValueError, match=".osim"):
         write_osim(model, tmp_path / "model.xml")
+
+
+def test_cli_urdf_osim_writes_the_osim_beside_the_urdf(tmp_path, capsys):
+    from hkf.cli import main
+
+    out = tmp_path / "S01.urdf"
+    assert main(["urdf", "--sex", "female", "--height", "1.65", "--mass", "60", "--osim", "-o", str(out)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["S01.hkf.json", "S01.osim", "S01.urdf"]
+    assert f"wrote {tmp_path / 'S01.osim'}" in capsys.readouterr().out
+    doc = ET.parse(tmp_path / "S01.osim").getroot()
+    assert doc.find("Model").get("name") == "S01" and len(doc.findall(".//Thelen2003Muscle")) == 161
