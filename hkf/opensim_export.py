@@ -82,6 +82,46 @@ def _range(name: str) -> tuple[float, float]:
     return lo, hi
 
 
+# hkf coordinate → (the coordinate of OpenSim's Gait2354 / Gait2392 family, right leg, that turns about the
+# same axis, sign): value in OpenSim = sign × value in hkf. Knee flexion is negative in those models
+# (knee_angle_r, −120°…10°). ankle_angle_r turns about Inman's oblique talocrural axis, 12° from hkf's
+# tibia z: the same motion to first order, not the same definition. hkf's other coordinates (knee
+# adduction, rotation and translation; ankle translations, adduction and rotation; Gait2354's
+# subtalar_angle_r is oblique) have no counterpart. Checked against the Gait2354 model in
+# tests/test_opensim_export.py. The exported model's pelvis_tilt/list/rotation (opensim_coordinates) are
+# that family's pelvis angles (same Z-X-Y sequence); its pelvis_tx/ty/tz are of a different point
+# (hkf's pelvis origin is mid-ASIS).
+OPENSIM_COORDINATE_NAMES = {
+    "hip_flexion": ("hip_flexion_r", 1),
+    "hip_adduction": ("hip_adduction_r", 1),
+    "hip_rotation": ("hip_rotation_r", 1),
+    "knee_flexion": ("knee_angle_r", -1),
+    "ankle_flexion": ("ankle_angle_r", 1),
+}
+
+
+def opensim_labels(labels) -> tuple[list, np.ndarray]:
+    """OpenSim's names and signs for table columns named after hkf coordinates.
+
+    A label that is an hkf coordinate of :data:`OPENSIM_COORDINATE_NAMES`, or starts with one and
+    ``_`` (``knee_flexion_generalized``), gets OpenSim's name in its place (``knee_angle_r``,
+    ``knee_angle_r_generalized``) and that coordinate's sign: multiply the column by it, since a
+    coordinate and its generalized force change sign together. Other labels are kept, sign +1.
+    Returns the new labels and the (columns,) signs.
+    """
+    out, signs = [], []
+    for label in labels:
+        for name, (osim_name, sign) in OPENSIM_COORDINATE_NAMES.items():
+            if label == name or label.startswith(name + "_"):
+                out.append(osim_name + label[len(name):])
+                signs.append(sign)
+                break
+        else:
+            out.append(label)
+            signs.append(1)
+    return out, np.array(signs, dtype=float)
+
+
 def osim_muscle_name(element_name: str) -> str:
     """OpenSim component name of an hkf element: runs of characters other than letters, digits,
     ``-`` and ``.`` become one ``_`` (OpenSim refuses spaces, ``/``, ``*``, ``+``)."""

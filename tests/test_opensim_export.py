@@ -10,11 +10,16 @@ femoral sphere on the short great-circle arc, which OpenSim's WrapSphere also ta
 cylinder-wrapped ones to 0.25 mm (OpenSim 4.6 finds the helical tangent points iteratively, to
 0.1°). From about 150° of knee flexion hkf takes the *long* arc round the sphere for some
 extensors (docs/design.md, "Known geometry limits") and OpenSim, which has no such option, the
-short one: there the exported lengths are 7–34 mm shorter, and this file asserts exactly which
-elements those are.
+short one: there the exported lengths are shorter by exactly the arc difference (0.27 mm for one
+element at 150°, up to 34 mm at 160–170°), and this file asserts which elements those are.
+
+The last test checks ``OPENSIM_COORDINATE_NAMES`` (OpenSim's names and signs for the coordinates
+OpenSim's Gait2354 family shares) on the Gait2354 model of ``../shared/data``.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -27,6 +32,7 @@ from hkf.muscles import _body_poses, _path_state, element_lengths, path_model  #
 from hkf.opensim_export import OPENSIM_PELVIS_COORDINATES, opensim_coordinates, osim_muscle_name, write_osim  # noqa: E402
 from hkf.urdf_gen.build import with_tibial_torsion  # noqa: E402
 
+GAIT2354 = Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim_gait2354_subject01"
 STRAIGHT_TOL_M = 1e-9  # same points, same frames: rounding only
 PATELLA_TOL_M = 1e-6  # patella pose as SimmSplines through 1° samples of hkf's spline (measured ≤ 1.3e-10 m)
 CYLINDER_TOL_M = 1e-3  # OpenSim's iterated helical tangency (measured ≤ 0.25 mm); the issue's 1 mm
@@ -188,3 +194,35 @@ def test_long_arc_elements_are_counted(generic, exported):
     # of the 26 extensors: 1 at 150° (0.27 mm shorter in OpenSim), 24 at 160° and all at 165° (up to cm)
     assert counts == {(150, 120, 20): 1, (150, 60, 0): 1, (160, 90, 0): 24, (165, 130, 10): 26}
     assert worst[(150, 60, 0)] < 1e-3 < worst[(160, 90, 0)]
+
+
+def test_opensim_coordinate_names_turn_gait2354_the_same_way():
+    """Each mapped coordinate, +0.3 rad in hkf and sign × 0.3 in Gait2354, turns the distal body the same way."""
+    from hkf.opensim_export import OPENSIM_COORDINATE_NAMES
+    from hkf.urdf_gen.urdf import JOINTS
+
+    path = GAIT2354 / "subject01_simbody.osim"
+    if not path.is_file():
+        pytest.skip(f"{path} not found (../shared/data)")
+    om = opensim.Model(str(path))
+    state = om.initSystem()
+    bodies = {"hip": ("pelvis", "femur_r"), "knee": ("femur_r", "tibia_r"), "ankle": ("tibia_r", "talus_r")}
+    axis = {j[0]: np.array(j[2], float) for j in JOINTS}
+
+    def rotation(body):
+        R = om.getBodySet().get(body).getTransformInGround(state).R()
+        return np.array([[R.get(i, j) for j in range(3)] for i in range(3)])
+
+    for name, (osim_name, sign) in OPENSIM_COORDINATE_NAMES.items():
+        for value in (0.0, sign * 0.3):
+            om.getCoordinateSet().get(osim_name).setValue(state, value, False)
+            om.realizePosition(state)
+            parent, child = bodies[name.split("_")[0]]
+            R = rotation(parent).T @ rotation(child)
+            if value == 0.0:
+                R0 = R
+        rotvec = pin.log3(R0.T @ R)
+        assert np.linalg.norm(rotvec) == pytest.approx(0.3, rel=1e-9)
+        cos = rotvec @ axis[name] / 0.3
+        assert cos > (0.97 if name == "ankle_flexion" else 1 - 1e-9), (name, osim_name, rotvec)
+        om.getCoordinateSet().get(osim_name).setValue(state, 0.0, False)

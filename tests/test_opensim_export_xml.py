@@ -78,3 +78,14 @@ def test_cli_urdf_osim_writes_the_osim_beside_the_urdf(tmp_path, capsys):
     assert f"wrote {tmp_path / 'S01.osim'}" in capsys.readouterr().out
     doc = ET.parse(tmp_path / "S01.osim").getroot()
     assert doc.find("Model").get("name") == "S01" and len(doc.findall(".//Thelen2003Muscle")) == 161
+
+
+def test_opensim_labels_rename_and_sign_coordinate_columns():
+    from hkf.opensim_export import opensim_labels
+
+    labels, signs = opensim_labels(["time", "knee_flexion", "knee_flexion_generalized", "hip_flexion",
+                                    "hip_adduction_generalized", "ankle_flexion", "knee_anterior", "ankle_tx",
+                                    "knee_moment_x_tibia"])
+    assert labels == ["time", "knee_angle_r", "knee_angle_r_generalized", "hip_flexion_r",
+                      "hip_adduction_r_generalized", "ankle_angle_r", "knee_anterior", "ankle_tx", "knee_moment_x_tibia"]
+    np.testing.assert_array_equal(signs, [1, -1, -1, 1, 1, 1, 1, 1, 1])
