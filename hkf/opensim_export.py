@@ -58,8 +58,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .frames import cardan_zxy
-from .model import COORDINATES, HkfModel
-from .urdf_gen.urdf import JOINTS, KNEE_ANTERIOR_PER_RAD
+from .coordinates import BODY_LINKS, COORDINATES, JOINTS, KNEE_ANTERIOR_PER_RAD
+from .model import HkfModel
 
 OPENSIM_PELVIS_COORDINATES = ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty", "pelvis_tz")
 OSIM_BODIES = ("pelvis", "femur", "knee_rotated", "tibia", "foot")
@@ -68,7 +68,7 @@ _TRA = ("translation1", "translation2", "translation3")
 PATELLA_SAMPLE_STEP_DEG = 1.0
 TENDON_SLACK_FLOOR_M = 0.01
 WRAP_CYLINDER_LENGTH_M = 1.0
-_LIMITS = {j[0]: (j[5], j[6]) for j in JOINTS}
+_LIMITS = {j.name: (j.lower, j.upper) for j in JOINTS}  # rad or m
 
 
 def _v(x) -> str:
@@ -76,10 +76,8 @@ def _v(x) -> str:
 
 
 def _range(name: str) -> tuple[float, float]:
-    lo, hi = _LIMITS[name]
-    if next(j for j in JOINTS if j[0] == name)[1] == "revolute":
-        return math.radians(lo), math.radians(hi)
-    return lo, hi
+    """The documented range of a coordinate: rad (revolute) or m (prismatic)."""
+    return _LIMITS[name]
 
 
 # hkf coordinate → (the coordinate of OpenSim's Gait2354 / Gait2392 family, right leg, that turns about the
@@ -231,19 +229,19 @@ def cylinder_quadrant_turns(model: HkfModel) -> dict:
     on the angular range of those points over a grid of poses (reference pose, knee flexion
     0–160°, hip flexion −10–120°, ankle flexion ±30°); an error if they span more than 150°.
     """
-    from .muscles import _RIGID_BODIES, _body_poses, _path_state, _segments, path_model
+    from .muscles import _body_poses, _path_state, _segments
 
     grid = [(k, h, a) for k in range(0, 161, 20) for h in (-10, 30, 90, 120) for a in (-30, 0, 30)]
     q = np.array([model.q_reference({"knee_flexion": k, "hip_flexion": h, "ankle_flexion": a}, degrees=True)
                   for k, h, a in grid])
-    paths = path_model(model)
+    paths = model.paths
     R, o, _ = _body_poses(model, q, jacobians=False)
     X = _path_state(model, paths, q, R, o).points
     _, _, _, _, T1, T2 = _segments(paths, X, R[:, 1], ends=True)
     seg_of = {int(paths.seg_element[s]): int(s) for s in paths.cyl_seg}
     turns = {}
     for cyl in model.spec.wrap_cylinders:
-        b = _RIGID_BODIES.index(cyl.body)
+        b = BODY_LINKS.index(cyl.body)
         x, y, _ = _cylinder_basis(cyl)
         local = []
         for e in cyl.elements:
@@ -294,11 +292,11 @@ def _bodies(model: HkfModel) -> str:
 
 
 def _muscles(model: HkfModel, tendon_slack_m: np.ndarray, specific_tension_n_per_cm2: float) -> str:
-    from .muscles import path_model, patella_pose
+    from .muscles import patella_pose
 
     spec = model.spec
     m = spec.muscles
-    paths = path_model(model)
+    paths = model.paths
     lo, hi = _range("knee_flexion")
     theta = np.radians(np.arange(math.degrees(lo), math.degrees(hi) + 1e-9, PATELLA_SAMPLE_STEP_DEG))
     p0, Rp, _, _ = patella_pose(paths, theta)

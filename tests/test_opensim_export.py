@@ -28,7 +28,7 @@ import pytest
 opensim = pytest.importorskip("opensim", reason="the opensim package is not installed (pip install opensim)")
 
 from hkf.model import COORDINATES, build_model, HkfModel  # noqa: E402
-from hkf.muscles import _body_poses, _path_state, element_lengths, path_model  # noqa: E402
+from hkf.muscles import _body_poses, _path_state, element_lengths  # noqa: E402  (path points: no public API)
 from hkf.opensim_export import OPENSIM_PELVIS_COORDINATES, opensim_coordinates, osim_muscle_name, write_osim  # noqa: E402
 from hkf.urdf_gen.build import with_tibial_torsion  # noqa: E402
 
@@ -134,7 +134,7 @@ def _long_arc(model, q):
     """hkf's long way round the femoral sphere: (elements,) bool where the short arc would turn against
     −z femur, and (elements,) m by which the long arc is longer than the short one, R·(2π − 2θ), θ the
     angle between the segment's ends seen from the centre (the tangent angles are the same for both arcs)."""
-    paths = path_model(model)
+    paths = model.paths
     q = np.atleast_2d(q)
     R, o, _ = _body_poses(model, q, jacobians=False)
     X = _path_state(model, paths, q, R, o).points[0]
@@ -199,7 +199,7 @@ def test_long_arc_elements_are_counted(generic, exported):
 def test_opensim_coordinate_names_turn_gait2354_the_same_way():
     """Each mapped coordinate, +0.3 rad in hkf and sign × 0.3 in Gait2354, turns the distal body the same way."""
     from hkf.opensim_export import OPENSIM_COORDINATE_NAMES
-    from hkf.urdf_gen.urdf import JOINTS
+    from hkf.coordinates import JOINTS
 
     path = GAIT2354 / "subject01_simbody.osim"
     if not path.is_file():
@@ -207,7 +207,7 @@ def test_opensim_coordinate_names_turn_gait2354_the_same_way():
     om = opensim.Model(str(path))
     state = om.initSystem()
     bodies = {"hip": ("pelvis", "femur_r"), "knee": ("femur_r", "tibia_r"), "ankle": ("tibia_r", "talus_r")}
-    axis = {j[0]: np.array(j[2], float) for j in JOINTS}
+    axis = {j.name: np.array(j.axis, float) for j in JOINTS}
 
     def rotation(body):
         R = om.getBodySet().get(body).getTransformInGround(state).R()

@@ -74,7 +74,7 @@ def test_cli_urdf_osim_writes_the_osim_beside_the_urdf(tmp_path, capsys):
 
     out = tmp_path / "S01.urdf"
     assert main(["urdf", "--sex", "female", "--height", "1.65", "--mass", "60", "--osim", "-o", str(out)]) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["S01.hkf.json", "S01.osim", "S01.urdf"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["S01.hkf.json", "S01.osim", "S01.urdf", "S01_meshes"]
     assert f"wrote {tmp_path / 'S01.osim'}" in capsys.readouterr().out
     doc = ET.parse(tmp_path / "S01.osim").getroot()
     assert doc.find("Model").get("name") == "S01" and len(doc.findall(".//Thelen2003Muscle")) == 161
