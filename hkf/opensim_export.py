@@ -58,7 +58,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .frames import cardan_zxy
-from .coordinates import BODY_LINKS, COORDINATES, JOINTS, KNEE_ANTERIOR_PER_RAD
+from .coordinates import ANKLE_TRANSLATIONS, BODY_LINKS, COORDINATES, JOINT_ROTATIONS, JOINTS, KNEE_ANTERIOR_PER_RAD
 from .model import HkfModel
 
 OPENSIM_PELVIS_COORDINATES = ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty", "pelvis_tz")
@@ -182,10 +182,10 @@ def _joints(spec) -> str:
         hkf(OPENSIM_PELVIS_COORDINATES, (ez, ex, ey, ex, ey, ez)),
         [(n, -math.pi, math.pi) for n in OPENSIM_PELVIS_COORDINATES[:3]]
         + [(n, -10.0, 10.0) for n in OPENSIM_PELVIS_COORDINATES[3:]])]
-    hip = ("hip_flexion", "hip_adduction", "hip_rotation")
+    hip = JOINT_ROTATIONS["hip"]  # flexion (z), adduction (x), rotation (y)
     out.append(_custom_joint("hip", "pelvis", "femur", spec.joint_origins_m["hip_flexion"],
                              hkf(hip, (ez, ex, ey)) + none3, coords(hip)))
-    knee = ("knee_flexion", "knee_adduction", "knee_rotation")
+    knee = JOINT_ROTATIONS["knee"]
     out.append(_custom_joint("knee", "femur", "knee_rotated", spec.joint_origins_m["knee_flexion"],
                              hkf(knee, (-ez, ex, ey)) + none3, coords(knee)))
     out.append(_custom_joint("knee_anterior", "knee_rotated", "tibia", np.zeros(3),
@@ -193,8 +193,8 @@ def _joints(spec) -> str:
                              coords(["knee_anterior"])))
     # X = T(AJC)·T(t)·A·Rz·Rx·Ry with A = ankle_frame_rotation: parent offset T(AJC)·A, translation axes A^T e_i.
     A = np.asarray(spec.ankle_frame_rotation, float)
-    ankle_rot = ("ankle_flexion", "ankle_adduction", "ankle_rotation")
-    ankle_tra = ("ankle_tx", "ankle_ty", "ankle_tz")
+    ankle_rot = JOINT_ROTATIONS["ankle"]
+    ankle_tra = ANKLE_TRANSLATIONS
     out.append(_custom_joint("ankle", "tibia", "foot", spec.joint_origins_m["ankle_tx"],
                              hkf(ankle_rot, (ez, ex, ey)) + hkf(ankle_tra, A),  # rows of A = A^T e_i
                              coords(ankle_rot + ankle_tra),

@@ -75,7 +75,6 @@ BODIES = ("pelvis", "femur", "tibia", "foot", "patella")
 CONDITIONS = ("contact", "no_contact")  # menu order: the condition with every load first
 DEFAULT_MAX_FRAMES = 2000
 _NO_DATA = 255  # activation byte of a muscle the result has no column for
-_TRANSLATIONS = ("knee_anterior", "ankle_tx", "ankle_ty", "ankle_tz")
 _STO_NAME = re.compile(r"^(?P<trial>.+?)_(?P<condition>no_contact|contact)(?:_(?P<kind>[A-Za-z0-9_]+))?$")
 
 
