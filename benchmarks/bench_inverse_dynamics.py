@@ -1,4 +1,4 @@
-"""Inverse-dynamics throughput on a 1500-frame squat (SPEC §6, §12; target ≥ 20 000 frames/s).
+"""Inverse-dynamics throughput on a 1500-frame squat (docs/contract.md §6, §12; target ≥ 20 000 frames/s).
 
 Synthetic motion (no file reading): a 1500-frame descent–ascent squat of the
 generic male model, a force plate under the foot and thigh–calf contact.

@@ -1,4 +1,4 @@
-"""The model's coordinate layout, stated once (``docs/design.md``, SPEC §2).
+"""The model's coordinate layout, stated once (``docs/design.md``, docs/contract.md §2).
 
 The kinematic tree is a pelvis root on a free-flyer, then 13 one-DoF joints in
 one chain (right leg) with massless intermediate links:
@@ -10,10 +10,10 @@ one chain (right leg) with massless intermediate links:
   angular rad/s; names :data:`PELVIS_COORDINATES`); v[6:19] the coordinate rates.
 
 Each joint turns (or slides) its child about (along) ``axis`` in the parent
-link's frame: body frames x anterior, y proximal, z right (SPEC §1). Joint
+link's frame: body frames x anterior, y proximal, z right (docs/contract.md §1). Joint
 rotations are Z-X-Y Cardan angles (flexion, adduction, rotation; Eq 5.8–5.9);
 knee flexion is about −z, so it is −θz of the femur→tibia rotation. The knee
-rollback law (SPEC §2) prescribes the one knee translation from the flexion:
+rollback law (docs/contract.md §2) prescribes the one knee translation from the flexion:
 ``knee_anterior`` = 0.03 m · θ/π (:func:`apply_knee_rollback`).
 
 Everything here is plain data about the layout; the URDF writer
@@ -61,7 +61,7 @@ class Joint:
     upper: float
 
 
-KNEE_ANTERIOR_PER_RAD = 0.03 / math.pi  # m of tibial anterior translation per rad of knee flexion (SPEC §2)
+KNEE_ANTERIOR_PER_RAD = 0.03 / math.pi  # m of tibial anterior translation per rad of knee flexion (docs/contract.md §2)
 _deg = math.radians
 
 JOINTS = (
@@ -117,7 +117,7 @@ V_INDEX = {name: len(PELVIS_COORDINATES) + i for i, name in enumerate(COORDINATE
 
 
 def apply_knee_rollback(q: np.ndarray | None, v: np.ndarray | None = None, a: np.ndarray | None = None) -> None:
-    """Set ``knee_anterior`` in place from knee flexion by the rollback law and its derivatives (SPEC §2).
+    """Set ``knee_anterior`` in place from knee flexion by the rollback law and its derivatives (docs/contract.md §2).
 
     q (..., 20): q_ant = c·θ with c = :data:`KNEE_ANTERIOR_PER_RAD` m/rad; v and a
     (..., 19): v_ant = c·θ̇ (m/s), a_ant = c·θ̈ (m/s²), the chain rule of the

@@ -1,4 +1,4 @@
-"""Inverse dynamics: external wrenches from lab-frame inputs and RNEA (SPEC §6).
+"""Inverse dynamics: external wrenches from lab-frame inputs and RNEA (docs/contract.md §6).
 
 Two layers, as in Pinocchio (a *model* that stays fixed, per-frame arrays):
 
@@ -13,7 +13,7 @@ Two layers, as in Pinocchio (a *model* that stays fixed, per-frame arrays):
 
 Frames, signs, units
 --------------------
-Every wrench input is in the lab frame (right-handed, Y up; SPEC §1), SI: N, m,
+Every wrench input is in the lab frame (right-handed, Y up; docs/contract.md §1), SI: N, m,
 N·m, one row per motion frame. A wrench is the load *on the body* it names
 (for a force plate: the ground reaction on the subject, vertical component
 positive up).
@@ -95,7 +95,7 @@ class ForcePlate:
         the CoP's distance to each segment (:func:`assign_force_plate`).
     threshold_n : frames whose vertical force ``force_n[:, 1]`` is below this
         (default 20 N) are unloaded: force, CoP and moment are zeroed there
-        (SPEC §6), because the CoP of a lightly loaded plate is noise. A vertical
+        (docs/contract.md §6), because the CoP of a lightly loaded plate is noise. A vertical
         force at or below −threshold is an error (a load on the plate passed
         instead of the reaction on the subject).
     corners_m : optional (4, 3) plate corners in the lab, in order around the
@@ -214,7 +214,7 @@ class PointForce:
 
 @dataclass
 class IntersegmentalPair:
-    """Contact between two bodies: +F on ``body_b``, −F on ``body_a`` at one lab point (SPEC §6).
+    """Contact between two bodies: +F on ``body_b``, −F on ``body_a`` at one lab point (docs/contract.md §6).
 
     Parameters
     ----------
@@ -403,7 +403,7 @@ def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
 
 
 def assign_force_plate(model: HkfModel, q, plate: ForcePlate) -> np.ndarray:
-    """Body under a plate's CoP in each frame: "foot" or "tibia" (N,) (SPEC §6).
+    """Body under a plate's CoP in each frame: "foot" or "tibia" (N,) (docs/contract.md §6).
 
     The CoP's distance to the foot segment (heel–toe landmarks) is compared with
     its distance to the tibia segment (KJC–AJC); the nearer body wins. Frames
@@ -452,7 +452,7 @@ def assign_force_plates(model: HkfModel, q, wrenches) -> list:
 
 @dataclass
 class JointLoads:
-    """Loads of one joint group per frame (SPEC §6).
+    """Loads of one joint group per frame (docs/contract.md §6).
 
     Attributes
     ----------
@@ -474,7 +474,7 @@ class JointLoads:
 
 @dataclass
 class InverseDynamicsResult:
-    """Inverse dynamics of a trial (SPEC §6).
+    """Inverse dynamics of a trial (docs/contract.md §6).
 
     Attributes
     ----------
@@ -615,7 +615,7 @@ def inverse_dynamics(
     external: bool = False,
     gravity=None,
 ) -> InverseDynamicsResult:
-    """Net joint loads of hip, knee, ankle and the pelvis residual by RNEA (SPEC §6, thesis §5.2.5).
+    """Net joint loads of hip, knee, ankle and the pelvis residual by RNEA (docs/contract.md §6, thesis §5.2.5).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Segment frames of thesis Appendix F (origins of SPEC §1) and Z-X-Y Cardan angles.
+"""Segment frames of thesis Appendix F (origins of docs/contract.md §1) and Z-X-Y Cardan angles.
 
 Plain functions over arrays of frames: each takes landmark trajectories
 (F, 3) in the lab (m) and returns a :class:`Pose` (F rotations, F origins).
@@ -78,7 +78,7 @@ def _pose(origin: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> Po
 
 
 def pelvis_frame(r_asis: np.ndarray, l_asis: np.ndarray, mid_psis: np.ndarray) -> Pose:
-    """Pelvis frame of Appendix F, origin at mid-ASIS (SPEC §1).
+    """Pelvis frame of Appendix F, origin at mid-ASIS (docs/contract.md §1).
 
     z from the origin to the right ASIS; y = (mid-PSIS - origin) × z (up);
     x = y × z (anterior). Inputs (F, 3) in the lab, m.
@@ -90,7 +90,7 @@ def pelvis_frame(r_asis: np.ndarray, l_asis: np.ndarray, mid_psis: np.ndarray) -
 
 
 def femur_frame(hjc: np.ndarray, kjc: np.ndarray, lateral: np.ndarray) -> Pose:
-    """Femur (thigh) frame of Appendix F, origin at the HJC (SPEC §1).
+    """Femur (thigh) frame of Appendix F, origin at the HJC (docs/contract.md §1).
 
     y from the KJC to the HJC; x = y × (lateral - KJC) (anterior for the right
     leg), ``lateral`` being the greater trochanter as in Appendix F or the
@@ -102,7 +102,7 @@ def femur_frame(hjc: np.ndarray, kjc: np.ndarray, lateral: np.ndarray) -> Pose:
 
 
 def tibia_frame(kjc: np.ndarray, ajc: np.ndarray, lat_malleolus: np.ndarray) -> Pose:
-    """Tibia (shank) frame of Appendix F, origin at the KJC (SPEC §1).
+    """Tibia (shank) frame of Appendix F, origin at the KJC (docs/contract.md §1).
 
     y from the AJC (mid-malleoli) to the KJC; x = y × (lateral malleolus - AJC);
     z = x × y.
@@ -113,7 +113,7 @@ def tibia_frame(kjc: np.ndarray, ajc: np.ndarray, lat_malleolus: np.ndarray) -> 
 
 
 def foot_frame(ajc: np.ndarray, heel: np.ndarray, toe: np.ndarray) -> Pose:
-    """Foot frame of Appendix F relabelled x anterior, y up, z right, origin at the AJC (SPEC §1).
+    """Foot frame of Appendix F relabelled x anterior, y up, z right, origin at the AJC (docs/contract.md §1).
 
     Appendix F: y_F heel to toe, x_F = y_F × (AJC - heel), z_F = x_F × y_F,
     origin at the heel. Here x = y_F, y = z_F, z = x_F (a cyclic relabelling,

@@ -1,7 +1,7 @@
 """Lab file readers and writers: OpenSim TRC, MOT/STO, C3D (through ezc3d), CSV.
 
 Every reader returns SI values (m, s, N, N·m, rad where the file says so) in a
-small dataclass that names the file it came from (SPEC §1, §5). Lengths in mm
+small dataclass that names the file it came from (docs/contract.md §1, §5). Lengths in mm
 or cm are converted to m as they are read. Axis conventions are never guessed:
 the lab frame of hkf is right-handed with Y up, and a file recorded in another
 convention is rotated only when the caller names the source's vertical axis
@@ -265,7 +265,7 @@ class ForcePlatform:
     The values are those ezc3d computes from the FORCE_PLATFORM parameters and
     the analog channels, rotated into the lab frame, with the unloaded samples
     set to zero load (see :func:`read_c3d`). The centre of pressure is not
-    otherwise thresholded (it is noisy at low force; SPEC §6 leaves that to
+    otherwise thresholded (it is noisy at low force; docs/contract.md §6 leaves that to
     the dynamics layer).
 
     Sign convention: ezc3d changes no sign, so ``force`` is the plate's force

@@ -27,7 +27,7 @@ from .urdf_gen.urdf import urdf_xml
 
 log = logging.getLogger(__name__)
 
-GRAVITY = np.array([0.0, -9.81, 0.0])  # m/s², lab frame Y up (SPEC §1)
+GRAVITY = np.array([0.0, -9.81, 0.0])  # m/s², lab frame Y up (docs/contract.md §1)
 STANDARD_GRAVITY = 9.81
 
 
@@ -185,7 +185,7 @@ def load_model(urdf_path: str | Path) -> HkfModel:
     """Load a URDF written by ``hkf urdf`` (and its ``.hkf.json`` sidecar).
 
     The Pinocchio model gets a free-flyer root (``root_joint``) and gravity
-    (0, −9.81, 0) m/s²; ``knee_anterior`` stays its own DoF (SPEC §2).
+    (0, −9.81, 0) m/s²; ``knee_anterior`` stays its own DoF (docs/contract.md §2).
     """
     urdf_path = Path(urdf_path)
     if not urdf_path.is_file():

@@ -66,7 +66,7 @@ class MuscleSet:
     fibre_length_m, sarcomere_length_m, pennation_rad : (56,) float
     muscle_pcsa_m2, tendon_pcsa_m2 : (56,) float
         Partition PCSA; the element PCSA is partition PCSA / elements in partition
-        (TLEM convention, SPEC §3), see :attr:`element_pcsa_m2`.
+        (TLEM convention, docs/contract.md §3), see :attr:`element_pcsa_m2`.
     via_points : list of list of (segment code, (3,) point in m)
         Per partition, in path order (origin → vias → insertion).
     """
@@ -171,7 +171,7 @@ def segment_code(row: dict, column: str) -> int:
 
 
 def load_muscle_set(directory: str | Path | None = None) -> MuscleSet:
-    """Load and validate the 161-element muscle set (SPEC §3).
+    """Load and validate the 161-element muscle set (docs/contract.md §3).
 
     Parameters
     ----------
@@ -286,7 +286,7 @@ def load_landmarks(directory: str | Path | None = None) -> dict[str, tuple[int, 
 
 @dataclass(frozen=True)
 class PatellaTable:
-    """Patella kinematics versus knee flexion (SPEC §8, thesis §5.2.3).
+    """Patella kinematics versus knee flexion (docs/contract.md §8, thesis §5.2.3).
 
     Attributes
     ----------
@@ -347,7 +347,7 @@ def load_de_leva(directory: str | Path | None = None) -> dict[tuple[str, str], D
 
 @dataclass(frozen=True)
 class WrapCylinderSource:
-    """One wrapping cylinder of ``wrap_surfaces.csv`` (SPEC §8), placed from source landmarks.
+    """One wrapping cylinder of ``wrap_surfaces.csv`` (docs/contract.md §8), placed from source landmarks.
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""Muscle-element forces of a model by cubic-stress static optimization (SPEC §9).
+"""Muscle-element forces of a model by cubic-stress static optimization (docs/contract.md §9).
 
 :func:`static_optimization` builds the problem of one model — moment arms
 (:func:`hkf.muscles.moment_arms`), upper bounds σ·PCSA, the within-partition

@@ -1,4 +1,4 @@
-"""Muscle paths, lengths and moment arms (SPEC §8, thesis §5.2.2.3, Eq 5.2–5.3).
+"""Muscle paths, lengths and moment arms (docs/contract.md §8, thesis §5.2.2.3, Eq 5.2–5.3).
 
 A path runs origin → via points → insertion through points fixed in their
 bodies (pelvis, femur, tibia, foot) or in the patella, whose pose in the tibia
@@ -38,7 +38,7 @@ from .paths import MusclePaths
 
 log = logging.getLogger(__name__)
 
-# --- patella (SPEC §8) --------------------------------------------------------
+# --- patella (docs/contract.md §8) --------------------------------------------------------
 
 def _spline(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Values and exact slopes of the natural cubic spline through (xp, fp), extrapolated by its end pieces.
@@ -291,7 +291,7 @@ def _tendon_line(model: HkfModel, paths: MusclePaths, q: np.ndarray, R: np.ndarr
 
 
 def patellar_tendon_ratio(extensor_flexion_arms_m: np.ndarray, tendon_flexion_arm_m: np.ndarray) -> np.ndarray:
-    """Patellar-tendon tension per N of each knee extensor (virtual work of the patella, SPEC §8/§10).
+    """Patellar-tendon tension per N of each knee extensor (virtual work of the patella, docs/contract.md §8/§10).
 
     The patella is massless and its pose is a function of knee flexion, so the
     work an extensor does on knee flexion (tension × −∂l/∂θ) is all passed to

@@ -1,4 +1,4 @@
-"""Cubic-stress static optimization of muscle-element forces (SPEC §9, thesis Eq 5.15–5.19).
+"""Cubic-stress static optimization of muscle-element forces (docs/contract.md §9, thesis Eq 5.15–5.19).
 
 Array-level: this module knows nothing about the muscle model. Per frame it finds
 element forces F (N) and one reserve actuator per balanced DoF that
@@ -12,7 +12,7 @@ with a = F/UB the activation, r_mj = −∂l_m/∂q_j the moment arm (m) and τ_
 generalized force (N·m) the muscles must produce. Both sides of every pair are
 imposed.
 
-Scaling (SPEC §9: raw Newtons and m² make the solvers slow and inaccurate). The
+Scaling (docs/contract.md §9: raw Newtons and m² make the solvers slow and inaccurate). The
 unknowns are the activations a ∈ [0, 1]; the cost is divided by σ_ref^p with
 σ_ref = max_m UB_m/PCSA_m, so it reads J = Σ_m c_m a_m^p with
 c_m = (UB_m / (PCSA_m σ_ref))^p ≤ 1 (c_m = 1 for a uniform σ); every moment row j is
@@ -288,7 +288,7 @@ def solve_static_optimization(
     max_iter=DEFAULT_MAX_ITER,
     warm_start=True,
 ) -> StaticOptimizationResult:
-    """Minimum-stress muscle-element forces for every frame (SPEC §9, Eq 5.15–5.19).
+    """Minimum-stress muscle-element forces for every frame (docs/contract.md §9, Eq 5.15–5.19).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Muscle path topology of a model: which points, on which bodies, form which segments (SPEC §8).
+"""Muscle path topology of a model: which points, on which bodies, form which segments (docs/contract.md §8).
 
 Fixed per model (Pinocchio's *model* side): :func:`muscle_paths` flattens the
 spec's per-element paths, the femoral wrap sphere, the wrap cylinders and the
@@ -42,7 +42,7 @@ class MusclePaths:
     knee_cross_seg: np.ndarray  # (n,) segment that crosses the knee, −1 if none
     patella_table: tuple  # (angles, distal (n,3), tilt (n,))
     tuberosity_m: np.ndarray  # (3,) tibia frame
-    # Wrap cylinders (SPEC §8, models/wrap_surfaces.csv), one row per wrapping element:
+    # Wrap cylinders (docs/contract.md §8, models/wrap_surfaces.csv), one row per wrapping element:
     cyl_seg: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K,) segment that may wrap
     cyl_centre_point: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K,) point C on the axis
     cyl_axis_point: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (K,) point C + radius·axis

@@ -3,7 +3,7 @@
 :func:`analyse_trial` runs inverse dynamics, static optimization and the tibial
 contact force for both conditions — the external wrenches alone ("no_contact")
 and with the thigh–calf / heel–gluteal pairs added ("contact") — so that the
-effect of contact is explicit (SPEC §0). :func:`summarise` gives the Table 6-1
+effect of contact is explicit (docs/contract.md §0). :func:`summarise` gives the Table 6-1
 and 6-2 style numbers; :func:`write_trial` writes CSV/STO tables and plots.
 :func:`compare_balanced_sets` runs a trial once per set of muscle-balanced
 coordinates (:data:`hkf.muscle_forces.BALANCED_SETS`) and

@@ -1,4 +1,4 @@
-"""Tibial contact force: what the knee joint carries besides the muscles (SPEC §10).
+"""Tibial contact force: what the knee joint carries besides the muscles (docs/contract.md §10).
 
 Free body of the shank subtree (tibia + foot): the RNEA knee load (femur side
 onto the shank, tibia frame at the tibia origin) equals the articular contact

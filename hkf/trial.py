@@ -43,7 +43,7 @@ A trial file (paths relative to it)::
     reaction = true              # columns are the reaction on the subject (OpenSim);
                                  # false: the load on the plate (C3D), negated here
     body = "foot"                # "foot", "tibia" or "auto" (CoP distance)
-    threshold_n = 20.0           # N; below it the plate is unloaded (SPEC §6)
+    threshold_n = 20.0           # N; below it the plate is unloaded (docs/contract.md §6)
     # several plates under one foot: one [[force_plates]] entry per plate, the same body
 
     [[force_plates]]             # or, as OpenSim reads it, an ExternalLoads XML: one plate per
@@ -79,7 +79,7 @@ must be a plain file-name stem (it names the outputs inside the output folder).
 The dynamic trial needs at least :data:`MIN_FRAMES` frames.
 
 Force-plate signals are low-passed like the markers (2nd-order 6 Hz, zero lag,
-SPEC §5) at their own rate, then linearly resampled at the marker times. Their
+docs/contract.md §5) at their own rate, then linearly resampled at the marker times. Their
 record must cover the marker trial to within one marker frame (a plate clock a
 sample late, as in real exports): marker frames outside the record get zero
 load, with a logged warning. NaN force samples, NaN CoP or moment samples while
@@ -129,7 +129,7 @@ class TrialError(HkfError):
 #: Fewest dynamic frames a trial may have: the zero-lag filter (``filtfilt`` of a
 #: 2nd-order Butterworth pads 9 samples on each side) needs 10.
 MIN_FRAMES = 10
-#: Longest marker gap (frames) filled by interpolation (SPEC §5); longer ones are refused or cropped.
+#: Longest marker gap (frames) filled by interpolation (docs/contract.md §5); longer ones are refused or cropped.
 MAX_GAP_FRAMES = 10
 #: ``[options] crop`` values: "none" (default, strict: every required marker in every frame, after
 #: filling gaps of at most MAX_GAP_FRAMES) or "longest_complete" (the longest span of frames that is).

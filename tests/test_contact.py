@@ -1,4 +1,4 @@
-"""Intersegmental contact (SPEC §7): Table 3-2 norms, Table 3-4 regressions, measured contact.
+"""Intersegmental contact (docs/contract.md §7): Table 3-2 norms, Table 3-4 regressions, measured contact.
 
 Reference numbers are typed here from the thesis, independently of
 ``models/contact_norms.csv`` and ``models/contact_regressions.csv``.

@@ -1,4 +1,4 @@
-"""Inverse dynamics with external and intersegmental wrenches (SPEC §6).
+"""Inverse dynamics with external and intersegmental wrenches (docs/contract.md §6).
 
 The reference is a Newton–Euler written here, bottom-up foot → tibia → femur →
 pelvis (thesis Eq 5.10–5.14 style), from segment kinematics only; wrenches are

@@ -1,4 +1,4 @@
-"""Inverse dynamics on the real walking trial against OpenSim's (SPEC §12).
+"""Inverse dynamics on the real walking trial against OpenSim's (docs/contract.md §12).
 
 OpenSim's Gait2354 IK coordinates drive the hkf model: same lab frame (X
 forward, Y up, Z right), same Z-X-Y hip and pelvis rotations, knee_flexion =
@@ -6,7 +6,7 @@ forward, Y up, Z right), same Z-X-Y hip and pelvis rotations, knee_flexion =
 segment lengths come from the peer's scaled model; its joint centres are
 computed here from the .osim (hip offset, knee translation splines, ankle
 offset), our pelvis is placed so that the HJCs coincide and the ankle
-translations absorb the remaining AJC mismatch (SPEC §2). Coordinates are
+translations absorb the remaining AJC mismatch (docs/contract.md §2). Coordinates are
 low-passed at 6 Hz as in the peer's setup. The right-foot reaction is a
 :class:`ForcePlate` on the foot. Stance-phase hip and knee flexion moments
 (N·m/kg) must agree with ``opensim_inverse_dynamics.sto``: R² ≥ 0.9.

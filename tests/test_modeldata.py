@@ -1,4 +1,4 @@
-"""The generic muscle set and landmarks (SPEC §3): counts, thesis spot values, decisions, validation."""
+"""The generic muscle set and landmarks (docs/contract.md §3): counts, thesis spot values, decisions, validation."""
 
 import shutil
 
@@ -55,7 +55,7 @@ def test_thesis_spot_values(ms):
 
 
 def test_source_frame_orientation_matches_anatomy(ms):
-    """SPEC §1: adductor origins medial (Z<0), gluteus medius origins lateral, foot insertions Y −80…−97 cm."""
+    """docs/contract.md §1: adductor origins medial (Z<0), gluteus medius origins lateral, foot insertions Y −80…−97 cm."""
     gmed = [i for i, n in enumerate(ms.element_names) if n.startswith("Gluteus Medius")]
     assert ms.origin_m[gmed, 2].mean() > 0
     assert np.all(ms.origin_m[gmed, 2] > -0.05)  # all well lateral of the midline (z = −9 cm)
@@ -67,7 +67,7 @@ def test_source_frame_orientation_matches_anatomy(ms):
 
 
 def test_via_point_groups_follow_spec(ms):
-    """The garbled via table read as SPEC §3 says."""
+    """The garbled via table read as docs/contract.md §3 says."""
     expected = {"Psoas Major": (1, {5}), "Sartorius (proximal)": (13, {4}), "Sartorius (distal)": (1, {4}),
                 "Semitendinosus": (7, {2}), "Tibialis Anterior": (2, {2, 1}),
                 "Tibialis Posterior (medial)": (11, {2}), "Tibialis Posterior (lateral)": (10, {2}),
@@ -130,7 +130,7 @@ def test_38_muscles_group_biceps_heads_keep_gastrocnemii(ms):
 
 
 def test_donor_segment_lengths():
-    """Donor 1.74 m: femur 0.40–0.44 m, tibia 0.37–0.42 m (SPEC §3)."""
+    """Donor 1.74 m: femur 0.40–0.44 m, tibia 0.37–0.42 m (docs/contract.md §3)."""
     lm = {k: p for k, (_, p) in load_landmarks().items()}
     assert 0.40 <= np.linalg.norm(lm["hip_joint_centre"] - lm["knee_joint_centre"]) <= 0.44
     assert 0.37 <= np.linalg.norm(lm["knee_joint_centre"] - lm["ankle_joint_centre"]) <= 0.42

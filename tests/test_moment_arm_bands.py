@@ -1,11 +1,11 @@
-"""Knee moment arms of every knee-crossing group against published bands (SPEC §8).
+"""Knee moment arms of every knee-crossing group against published bands (docs/contract.md §8).
 
 For the generic male and female models, at the reference pose with only knee
 flexion changed (0, 15, …, 150°), the PCSA-weighted mean knee-flexion moment
 arm of each group (``hkf.moment_arms``, knee_flexion column: + flexes the
 knee, − extends it) must lie in the band of the published values, and every
 element of a group must have the group's sign at every angle (a wrong sign is
-a bug, SPEC §8). The ankle and hip checks of SPEC §8 are in test_muscles.py.
+a bug, docs/contract.md §8). The ankle and hip checks of docs/contract.md §8 are in test_muscles.py.
 
 Bands (cm) are the envelope of these sources, not widened to make the model
 pass: Buford et al. 1997 (IEEE Trans Rehabil Eng 5:367, tendon excursion,

@@ -1,4 +1,4 @@
-"""Phases and SYNTHETIC movements (SPEC §11), and the effect of normative contact (SPEC §6, §12)."""
+"""Phases and SYNTHETIC movements (docs/contract.md §11), and the effect of normative contact (docs/contract.md §6, §12)."""
 
 import logging
 import math
@@ -240,7 +240,7 @@ def test_normative_contact_lowers_the_peak_knee_moment_and_not_the_hip(model, mo
     mv = movements[posture]
     without, r0 = external_knee_flexion(model, mv, mv.wrenches_without_contact)
     with_, r1 = external_knee_flexion(model, mv, mv.wrenches_with_contact)
-    # SPEC §6 (a): the hip moment is unchanged.
+    # docs/contract.md §6 (a): the hip moment is unchanged.
     assert np.abs(r1.hip.moment_pct_bwht - r0.hip.moment_pct_bwht).max() < 1e-9
     assert np.abs(r1.hip.generalized_pct - r0.hip.generalized_pct).max() < 1e-9
     # The change is the moment of the shank-side forces about the knee flexion axis: Σ F·d.

@@ -1,4 +1,4 @@
-"""Muscle paths and moment arms (SPEC §8): exactness, tendon excursion, wrapping, plausibility."""
+"""Muscle paths and moment arms (docs/contract.md §8): exactness, tendon excursion, wrapping, plausibility."""
 
 import numpy as np
 import pinocchio as pin
@@ -192,7 +192,7 @@ DEEP = np.arange(125, 166, 10)
 
 
 def test_quadriceps_knee_extension_moment_arm(model):
-    """3–6 cm over 0–90°, smaller but positive beyond 120° (SPEC §8)."""
+    """3–6 cm over 0–90°, smaller but positive beyond 120° (docs/contract.md §8)."""
     r = moment_arms(model, model.q_reference({"knee_flexion": np.r_[KNEE_RANGE, DEEP]}, degrees=True))
     ext = -_group_arm(model, r, ["Rectus Femoris", "Vastus"], "knee_flexion")
     n = len(KNEE_RANGE)

@@ -1,4 +1,4 @@
-"""Static optimization (SPEC §9): the SQP optimum is the optimum of the cubic problem.
+"""Static optimization (docs/contract.md §9): the SQP optimum is the optimum of the cubic problem.
 
 Synthetic problems only (:mod:`hkf.testing`, no muscle model): 161 elements in 56
 partitions, 9 balanced DoFs, UB = 30 N/cm² × PCSA and τ = Rᵀ F_true for an

@@ -1,4 +1,4 @@
-"""One patellofemoral mechanism for the optimiser and the tibial free body (SPEC §8/§10).
+"""One patellofemoral mechanism for the optimiser and the tibial free body (docs/contract.md §8/§10).
 
 The knee extensors reach the tibia only through the patellar tendon. Virtual
 work: the generalized forces the optimiser assigns to the extensors on every

@@ -1,4 +1,4 @@
-"""Reserve actuators judged relative to the moment they replace (SPEC §9, issue #11).
+"""Reserve actuators judged relative to the moment they replace (docs/contract.md §9, issue #11).
 
 Small synthetic problems whose reserves are known in closed form: elements with
 positive moment arms on one DoF can produce at most C = Σ r·UB (all saturated)

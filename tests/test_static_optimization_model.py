@@ -1,4 +1,4 @@
-"""Static optimization of the real model (SPEC §9) against independent solvers.
+"""Static optimization of the real model (docs/contract.md §9) against independent solvers.
 
 Frames span 0–160° of knee flexion (synthetic squats and a kneel of the
 generic female and male); the same cubic problem — Σ a³ over the 161 elements
@@ -185,7 +185,7 @@ def test_non_finite_inputs_name_the_frame(problems):
 
 
 def test_exponent_two_and_proxqp(problems):
-    """Exponent 2 (SPEC §9 option) against the conic solver; ProxQP agrees with OSQP."""
+    """Exponent 2 (docs/contract.md §9 option) against the conic solver; ProxQP agrees with OSQP."""
     model, q, tau, _ = problems[1]
     pick = np.linspace(0, len(q) - 1, 6).astype(int)
     pairs = activation_pairs(model)

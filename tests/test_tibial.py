@@ -1,4 +1,4 @@
-"""Tibial contact force (SPEC §10) against a hand-built free body of the shank + foot."""
+"""Tibial contact force (docs/contract.md §10) against a hand-built free body of the shank + foot."""
 
 import numpy as np
 import pinocchio as pin
@@ -111,7 +111,7 @@ def test_inputs_are_checked(model):
 
 
 def test_quiet_standing_tibial_force_is_in_published_range():
-    """Quiet standing, half the body weight under the foot near the ankle: 0.4–2 BW, shears < 0.3 BW (SPEC §10)."""
+    """Quiet standing, half the body weight under the foot near the ankle: 0.4–2 BW, shears < 0.3 BW (docs/contract.md §10)."""
     from hkf.muscle_forces import static_optimization
 
     for sex in ("male", "female"):

@@ -1,4 +1,4 @@
-"""Subject-scaled URDFs (SPEC §2, §4): loading, joints, masses, landmarks, scaling, bad input."""
+"""Subject-scaled URDFs (docs/contract.md §2, §4): loading, joints, masses, landmarks, scaling, bad input."""
 
 import numpy as np
 import pinocchio as pin

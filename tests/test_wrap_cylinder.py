@@ -1,4 +1,4 @@
-"""Wrap cylinders of the muscle paths (SPEC §8, models/wrap_surfaces.csv).
+"""Wrap cylinders of the muscle paths (docs/contract.md §8, models/wrap_surfaces.csv).
 
 The shortest path over one side of a cylinder, its exact (envelope-theorem)
 derivatives including the reaction on the moving cylinder, continuity across

@@ -1,4 +1,4 @@
-"""Build a subject's :class:`ModelSpec` from the generic source model (SPEC §3–4).
+"""Build a subject's :class:`ModelSpec` from the generic source model (docs/contract.md §3–4).
 
 The source ("donor") model is given, not read: :func:`hkf.modeldata.load_donor_model`
 loads it from ``models/``. urdf_gen imports nothing of hkf but its leaf modules
@@ -62,7 +62,7 @@ def build_model_spec(subject: Subject, donor) -> ModelSpec:
     """Scale the generic model ``donor`` to ``subject``.
 
     Landmark scaling (per-segment Umeyama similarity) is used when the subject
-    has landmarks, anthropometric scaling otherwise (SPEC §4). The returned spec
+    has landmarks, anthropometric scaling otherwise (docs/contract.md §4). The returned spec
     holds every point in the subject's body frames (m).
 
     Parameters
@@ -149,7 +149,7 @@ def build_model_spec(subject: Subject, donor) -> ModelSpec:
     kjc_femur = landmarks["knee_joint_centre"][1]
     ajc_tibia = landmarks["ankle_joint_centre"][1]
 
-    # Patella (SPEC §8): distal pole on a circle of the patellar-tendon length
+    # Patella (docs/contract.md §8): distal pole on a circle of the patellar-tendon length
     # about the tuberosity, at the table's tendon angles; the patella-segment
     # attachments of Appendix A are re-expressed in the patella frame at 0°.
     tuberosity = landmarks["tibial_tuberosity"][1]

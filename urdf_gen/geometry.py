@@ -1,4 +1,4 @@
-"""Segment frames (thesis Appendix F, origins of SPEC §1) and body-frame geometry.
+"""Segment frames (thesis Appendix F, origins of docs/contract.md §1) and body-frame geometry.
 
 A body frame is given as (R, o): R's columns are the body x, y, z axes in the
 frame the landmarks are given in, o the body origin there. A point p in that
@@ -16,7 +16,7 @@ def segment_frames(lm: dict[str, np.ndarray]) -> dict[str, tuple[np.ndarray, np.
     """Body frames (R, o) of pelvis, femur, tibia and foot from one set of landmarks.
 
     The frame definitions are those of :mod:`hkf.frames` (Appendix F axes,
-    SPEC §1 origins, foot relabelled x anterior, y up, z right), applied to a
+    docs/contract.md §1 origins, foot relabelled x anterior, y up, z right), applied to a
     single pose.
 
     Parameters

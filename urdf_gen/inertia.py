@@ -1,4 +1,4 @@
-"""Segment inertia from de Leva (1996) Table 4 (SPEC §4).
+"""Segment inertia from de Leva (1996) Table 4 (docs/contract.md §4).
 
 Axes: de Leva's radii of gyration are about the segment's sagittal (rotation in
 the sagittal plane, i.e. about the medio-lateral z axis), transverse (about the

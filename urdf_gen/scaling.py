@@ -1,4 +1,4 @@
-"""Subject scaling of the source geometry (thesis §5.2.2.2, SPEC §4).
+"""Subject scaling of the source geometry (thesis §5.2.2.2, docs/contract.md §4).
 
 Two methods:
 
@@ -17,7 +17,7 @@ import numpy as np
 
 from .subject import Subject, SubjectError
 
-# Landmarks each segment's similarity is fitted to (SPEC §4). Joint centres
+# Landmarks each segment's similarity is fitted to (docs/contract.md §4). Joint centres
 # shared by two segments are taken from the subject so joint spacing stays
 # consistent after scaling.
 FIT_LANDMARKS = {

@@ -62,7 +62,7 @@ class MuscleGeometry:
 
 @dataclass
 class PatellaSpec:
-    """Patella pose in the tibia frame vs knee flexion (table rows, cubic spline between, SPEC §8).
+    """Patella pose in the tibia frame vs knee flexion (table rows, cubic spline between, docs/contract.md §8).
 
     The patella frame has its origin at the distal pole ``distal_m(θ)`` and is
     the tibia frame rotated by ``tilt_rad(θ)`` about z; ``tuberosity_m`` is the
@@ -77,7 +77,7 @@ class PatellaSpec:
 
 @dataclass
 class WrapCylinder:
-    """A muscle-wrapping cylinder fixed in a body (SPEC §8, ``models/wrap_surfaces.csv``).
+    """A muscle-wrapping cylinder fixed in a body (docs/contract.md §8, ``models/wrap_surfaces.csv``).
 
     ``centre_m`` (a point on the axis) and the unit ``axis`` are in the body
     frame (m); ``sense`` (+1/−1) is the rotational sense about ``axis`` (right

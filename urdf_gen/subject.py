@@ -72,7 +72,7 @@ class Subject:
         per-segment similarity (Umeyama 1991) instead of by lengths.
     name : used for the URDF robot name and file names.
     hip_centre_m : optional (3,) right hip joint centre in the pelvis frame
-        (x anterior, y superior, z right, origin mid-ASIS; SPEC §1), m, e.g.
+        (x anterior, y superior, z right, origin mid-ASIS; docs/contract.md §1), m, e.g.
         from a static-trial calibration (:meth:`hkf.kinematics.Calibration.subject`).
         With anthropometric scaling the pelvis geometry is scaled about this
         point, so the hip joint sits where it was measured and keeps its

@@ -1,4 +1,4 @@
-"""URDF text of a :class:`ModelSpec` (SPEC §2) and writing URDF + sidecar.
+"""URDF text of a :class:`ModelSpec` (docs/contract.md §2) and writing URDF + sidecar.
 
 The kinematic tree is the one of :mod:`hkf.coordinates` (``docs/design.md``):
 pelvis root, then 13 one-DoF joints with massless intermediate links. Landmarks are added as fixed
@@ -26,7 +26,7 @@ def _v(x) -> str:
 
 
 def urdf_xml(spec: ModelSpec, mesh_folder: str | None = None) -> str:
-    """URDF document of the subject model (SI units, body frames of SPEC §1); with ``mesh_folder``
+    """URDF document of the subject model (SI units, body frames of docs/contract.md §1); with ``mesh_folder``
     (relative to the URDF, e.g. ``NAME_meshes``) each body link gets a ``<visual>`` and
     ``<collision>`` mesh ``mesh_folder/BODY.stl`` (:mod:`hkf.urdf_gen.meshes`)."""
     lines = [
@@ -70,7 +70,7 @@ def urdf_xml(spec: ModelSpec, mesh_folder: str | None = None) -> str:
             f'    <limit lower="{joint.lower:.9g}" upper="{joint.upper:.9g}" effort="10000" velocity="100"/>',
         ]
         if joint.name == KNEE_TRANSLATION:
-            lines.append(f"    <!-- prescribed: q = {KNEE_ANTERIOR_PER_RAD:.9g} m/rad x knee_flexion (SPEC 2) -->")
+            lines.append(f"    <!-- prescribed: q = {KNEE_ANTERIOR_PER_RAD:.9g} m/rad x knee_flexion (docs/contract.md section 2) -->")
         lines.append("  </joint>")
     for lm, (body, p) in sorted(spec.landmarks.items()):
         lines += [

@@ -1,4 +1,4 @@
-"""Intersegmental contact: measured and normative thigh–calf / heel–gluteal contact (SPEC §7).
+"""Intersegmental contact: measured and normative thigh–calf / heel–gluteal contact (docs/contract.md §7).
 
 Two sources give the same per-frame result, :class:`ThighContact` (force,
 centre of force and normal of one region in the thigh frame on a trial's
@@ -21,7 +21,7 @@ re-exports their public names (``__all__``), its public surface.
 
 Frames, signs, units
 --------------------
-* Lab frame: right-handed, Y up (SPEC §1).
+* Lab frame: right-handed, Y up (docs/contract.md §1).
 * Thigh frame: the model's femur body frame — origin at the hip joint centre
   (HJC), x anterior, y proximal (along KJC → HJC), z right (lateral for the
   right leg).
@@ -41,7 +41,7 @@ Frames, signs, units
 
   The pair lowers the external knee flexion moment by the moment of the
   shank-side force about the KJC (≈ force × CoF distance along the femur) and
-  leaves the hip moment unchanged (SPEC §6).
+  leaves the hip moment unchanged (docs/contract.md §6).
 
 SI inside (N, m, rad); the data files keep the thesis units (N, mm, cm², deg).
 """

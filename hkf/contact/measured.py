@@ -30,7 +30,7 @@ BIN_DEG = 0.25
 
 @dataclass
 class MeasuredContact:
-    """Measured intersegmental contact of one region (thesis §5.2.4, SPEC §7).
+    """Measured intersegmental contact of one region (thesis §5.2.4, docs/contract.md §7).
 
     Exactly one of ``time_s`` (frame-indexed data, synchronised with the
     trial's time) and ``knee_flexion_rad`` (angle-indexed data, e.g. a sensor
@@ -273,7 +273,7 @@ def resample_contact(
     max_extrapolation_deg: float = 1.0,
     zero_force_n: float = 1.0,
 ) -> ThighContact:
-    """Measured contact on a trial's frames, in the thigh frame (thesis §5.2.4, SPEC §7).
+    """Measured contact on a trial's frames, in the thigh frame (thesis §5.2.4, docs/contract.md §7).
 
     Angle-indexed data are binned (:func:`angle_bins`: 0.25°, averaged, descent
     only) and interpolated linearly at the trial's knee flexion, so the ascent

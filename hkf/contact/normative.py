@@ -302,7 +302,7 @@ def contact_regression(outcome: str, posture: str, anthropometrics: ContactAnthr
 # --- normative model ----------------------------------------------------------------
 @dataclass(frozen=True)
 class NormativeContact:
-    """Normative TC and HG contact of one posture for one subject (SPEC §7, thesis chapter 3).
+    """Normative TC and HG contact of one posture for one subject (docs/contract.md §7, thesis chapter 3).
 
     Force of each region as a function of knee flexion θ:
     ``F(θ) = F_max · clip((θ − onset) / (max_angle − onset), 0, 1) ** ramp_exponent``,

@@ -14,7 +14,7 @@ import numpy as np
 
 from hkf.dynamics import IntersegmentalPair, joint_placements
 
-#: Contact regions and the body the thigh pushes in each (SPEC §6).
+#: Contact regions and the body the thigh pushes in each (docs/contract.md §6).
 REGIONS = {"thigh_calf": "tibia", "heel_gluteal": "foot"}
 
 

@@ -1,4 +1,4 @@
-"""Kinematics from motion capture: markers to the model's q, v, a (SPEC §5).
+"""Kinematics from motion capture: markers to the model's q, v, a (docs/contract.md §5).
 
 Pipeline, one plain function per step, vectorised over frames:
 
@@ -19,7 +19,7 @@ Pipeline, one plain function per step, vectorised over frames:
    model the calibrated lengths and hip centre.
 4. :func:`segment_poses` -- dynamic trial: least-squares rigid fit of each
    cluster (:func:`rigid_fit`), landmarks reconstructed from it, segment frames
-   of Appendix F with the origins of SPEC §1 (:mod:`hkf.frames`).
+   of Appendix F with the origins of docs/contract.md §1 (:mod:`hkf.frames`).
 5. :func:`model_coordinates` -- Z-X-Y Cardan angles (Eq 5.9), knee rollback
    law, ankle translations and the pelvis free-flyer pose: q of shape (F, 20)
    in the layout of :mod:`hkf.coordinates`.
@@ -44,7 +44,7 @@ This package re-exports the public names of those modules (``__all__``, the
 package's public surface) together with :class:`~hkf.frames.MarkerError` and
 :class:`~hkf.frames.Pose`, the error and the pose type of this pipeline.
 
-Frames and signs (SPEC §1, §2, docs/design.md): lab frame right-handed, Y up;
+Frames and signs (docs/contract.md §1, §2, docs/design.md): lab frame right-handed, Y up;
 body frames x anterior, y superior, z right. Rotation matrices ``R`` map body
 coordinates to lab coordinates (columns are the body axes). Relative rotations
 are D = R_prox^T R_dist = Rz(θz) Rx(θx) Ry(θy); positive angles are flexion /

@@ -1,4 +1,4 @@
-"""Static-trial calibration: cluster shapes, landmarks and joint centres (SPEC §5).
+"""Static-trial calibration: cluster shapes, landmarks and joint centres (docs/contract.md §5).
 
 :func:`calibrate_static` is the calibrated anatomical systems technique: each
 segment's cluster shape, and the landmarks and joint centres each cluster
@@ -106,7 +106,7 @@ def calibrate_static(
     max_gap: int = 10,
     max_cluster_rms: float = 0.03,
 ) -> Calibration:
-    """Calibrate a static trial: cluster shapes, landmarks and joint centres (SPEC §5).
+    """Calibrate a static trial: cluster shapes, landmarks and joint centres (docs/contract.md §5).
 
     Parameters
     ----------

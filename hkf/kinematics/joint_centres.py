@@ -1,4 +1,4 @@
-"""Joint centres: hip regressions, SCoRE, SARA functional axes, an OpenSim model's hip (SPEC §5).
+"""Joint centres: hip regressions, SCoRE, SARA functional axes, an OpenSim model's hip (docs/contract.md §5).
 
 Results are :class:`JointCentre` values in the cluster frames of a static
 trial (its lab frame, m), passed to :func:`hkf.kinematics.calibration.calibrate_static`.

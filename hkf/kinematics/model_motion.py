@@ -1,4 +1,4 @@
-"""The model's motion from measured segment poses: q, then v and a (SPEC §5, §2).
+"""The model's motion from measured segment poses: q, then v and a (docs/contract.md §5, §2).
 
 :func:`model_coordinates` gives q (F, 20) in the layout of
 :mod:`hkf.coordinates`; :func:`tangent_derivatives` v and a (F, 19) by finite
@@ -88,7 +88,7 @@ def model_coordinates(poses: SegmentPoses, model, *, unwrap: bool = True) -> np.
       and orientation quaternion (x, y, z, w).
     - hip, knee, ankle rotations: :func:`joint_angles`.
     - knee_anterior from knee_flexion by the rollback law
-      (:func:`hkf.coordinates.apply_knee_rollback`, SPEC §2).
+      (:func:`hkf.coordinates.apply_knee_rollback`, docs/contract.md §2).
     - ankle_tx/ty/tz: the foot's measured AJC minus the AJC that the chain
       above it places (model HJC in the pelvis, KJC in the femur, rollback,
       AJC in the tibia), along the tibia axes. With these the model's foot
@@ -214,7 +214,7 @@ def kinematics_from_markers(
     max_gap: int = 10,
     max_cluster_rms: float = 0.03,
 ) -> ModelKinematics:
-    """Static + dynamic marker trials to q, v, a of the model (SPEC §5).
+    """Static + dynamic marker trials to q, v, a of the model (docs/contract.md §5).
 
     :func:`~hkf.kinematics.calibration.calibrate_static` (static), :func:`segment_poses` (gaps, 6 Hz zero-lag
     filter, rigid fits, Appendix F frames), :func:`model_coordinates` and

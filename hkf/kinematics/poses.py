@@ -1,7 +1,7 @@
-"""Segment poses of a dynamic trial and the joint angles between them (SPEC §5, Appendix F).
+"""Segment poses of a dynamic trial and the joint angles between them (docs/contract.md §5, Appendix F).
 
 Clusters fitted to the static calibration carry landmarks and joint centres
-into each frame; the Appendix F frames (:mod:`hkf.frames`, SPEC §1 origins)
+into each frame; the Appendix F frames (:mod:`hkf.frames`, docs/contract.md §1 origins)
 are built on them. Rotations map body to lab coordinates; positions in m.
 """
 
@@ -24,7 +24,7 @@ from .signal import effective_cutoff, fill_and_filter
 
 @dataclass(frozen=True)
 class SegmentPoses:
-    """Segment frames over a trial (Appendix F orientations, SPEC §1 origins).
+    """Segment frames over a trial (Appendix F orientations, docs/contract.md §1 origins).
 
     Attributes
     ----------

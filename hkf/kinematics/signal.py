@@ -1,4 +1,4 @@
-"""Signal processing of sampled data: zero-lag Butterworth low-pass and gap filling (SPEC §5).
+"""Signal processing of sampled data: zero-lag Butterworth low-pass and gap filling (docs/contract.md §5).
 
 :func:`butterworth` and :func:`effective_cutoff` work on any array sampled at
 ``rate_hz`` Hz (markers, force plates, EMG envelopes); :func:`fill_gaps` and

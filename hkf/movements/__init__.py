@@ -1,4 +1,4 @@
-"""Movements: descent/static/ascent phases and SYNTHETIC high-flexion trials (SPEC §11).
+"""Movements: descent/static/ascent phases and SYNTHETIC high-flexion trials (docs/contract.md §11).
 
 * :mod:`.phases` -- :func:`detect_phases` splits a trial into descent (flexing
   into the plateau), static (the plateau of knee flexion) and ascent from the

@@ -1,4 +1,4 @@
-"""SYNTHETIC high-flexion trials and level walking (SPEC §11).
+"""SYNTHETIC high-flexion trials and level walking (docs/contract.md §11).
 
 * :func:`synthetic_movement` makes a **synthetic** trial — not lab data — of
   one of the postures of Figure 3.2 (HS, FS, DK, PK, DUK, PUK) or level walking
@@ -8,7 +8,7 @@
   without a motion lab. Every result carries ``synthetic=True``.
 
 Frames, signs, units: lab frame Y up, floor at y = 0, the subject faces +x
-(SPEC §1); SI (s, rad, N, m). Reactions are loads *on the subject*.
+(docs/contract.md §1); SI (s, rad, N, m). Reactions are loads *on the subject*.
 
 How the synthetic postures are built
 ------------------------------------
@@ -469,7 +469,7 @@ def synthetic_movement(
     right_leg_share: float | None = None,
     cycles: int = 2,
 ) -> SyntheticMovement:
-    """A SYNTHETIC trial of one movement for a subject (SPEC §11); see the module docstring.
+    """A SYNTHETIC trial of one movement for a subject (docs/contract.md §11); see the module docstring.
 
     Parameters
     ----------

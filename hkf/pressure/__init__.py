@@ -1,4 +1,4 @@
-"""Pressure-sensor frames to measured intersegmental contact (thesis §3.2.3–3.2.4, §5.2.4; SPEC §7).
+"""Pressure-sensor frames to measured intersegmental contact (thesis §3.2.3–3.2.4, §5.2.4; docs/contract.md §7).
 
 Pipeline, one plain function per step:
 
@@ -31,7 +31,7 @@ along increasing row index (the long axis of the Tekscan 3005E: 78 rows of
 Units: pressure in Pa inside the code (files in kPa, MPa, psi, mmHg or bar are
 converted on reading); the calibration constants are stated as the Tekscan
 software reports them (kPa). Angles in rad. Thigh frame = femur body frame
-(origin at the HJC, x anterior, y proximal, z right; SPEC §1).
+(origin at the HJC, x anterior, y proximal, z right; docs/contract.md §1).
 """
 
 from .analysis import (

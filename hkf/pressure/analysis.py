@@ -1,4 +1,4 @@
-"""Pressure frames to measured intersegmental contact: calibration, regions, onset, placement (SPEC §7).
+"""Pressure frames to measured intersegmental contact: calibration, regions, onset, placement (docs/contract.md §7).
 
 Steps 2–6 of :mod:`hkf.pressure` on :class:`~hkf.pressure.files.PressureFrames`
 (Pa, m, s); sensor coordinates and the thigh frame as described there.
@@ -599,7 +599,7 @@ def measured_contact(
     knee_flexion_rad=None,
     source: str = "",
 ) -> MeasuredContact:
-    """The :class:`~hkf.contact.MeasuredContact` of one region (§5.2.4, SPEC §7).
+    """The :class:`~hkf.contact.MeasuredContact` of one region (§5.2.4, docs/contract.md §7).
 
     The centre of force is placed with ``placement``; frames without force
     (CoF undefined) take the centroid of the region's mask, which carries no
