@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -88,12 +89,30 @@ def cmd_demo(args) -> int:
     print(f"hkf demo: generic {args.sex}, six SYNTHETIC high-flexion postures, with and without contact -> {out}")
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
         draws = {} if args.contact_uncertainty is None else {"contact_uncertainty": args.contact_uncertainty}
-        run_demo(tmp, sex=args.sex, rate_hz=args.rate, progress=lambda m: print("  " + m, flush=True), **draws,
-                 plots=not args.no_plots)
+        with _steps(6) as progress:  # one step per posture
+            run_demo(tmp, sex=args.sex, rate_hz=args.rate, progress=progress, **draws, plots=not args.no_plots)
     print()
     print((out / "summary.md").read_text(encoding="utf-8"))
     print(f"outputs in {out} ({time.perf_counter() - start:.1f} s)")
     return 0
+
+
+@contextmanager
+def _steps(total: int):
+    """A ``progress(message)`` callback: one tqdm bar over the steps on a terminal, plain lines otherwise."""
+    from tqdm import tqdm
+
+    if not sys.stderr.isatty():
+        yield lambda message: print("  " + message, flush=True)
+        return
+    with tqdm(total=total, unit="step", leave=False, bar_format="  {n_fmt}/{total_fmt} {desc} {elapsed}") as bar:
+        def progress(message: str) -> None:
+            if bar.n < bar.total and bar.desc:
+                bar.update()
+            bar.set_description_str(message)
+
+        yield progress
+        bar.update(bar.total - bar.n)
 
 
 def _trial_and_contact(args):
@@ -107,8 +126,9 @@ def _trial_and_contact(args):
     phases = None
     try:
         phases = detect_phases(kin.q[:, trial.model.q_index["knee_flexion"]], kin.rate_hz)
-    except ValueError as exc:  # e.g. walking: no plateau of knee flexion
-        print(f"  no descent/static/ascent phases ({exc}); summaries use the whole trial")
+    except ValueError as exc:  # e.g. walking: no plateau of knee flexion, nothing to say
+        if trial.contact.get("source", "none") != "none":  # a squat or kneel was expected to have one
+            print(f"  no descent/static/ascent phases ({exc}); summaries use the whole trial")
     ascent = phases.mask("ascent") if phases is not None else None
     return trial, trial_contact_pairs(trial, ascent), phases
 
@@ -155,9 +175,10 @@ def cmd_run(args) -> int:
     for key in ("hip_centre", "knee_centre", "ankle_centre", "crop"):
         print(f"  {key.replace('_', ' ')}: {kin.methods[key]}")
     sigma = float(trial.options.get("specific_tension_n_per_cm2", 30.0))
-    result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates, contact_pairs=pairs,
-                           posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
-                           specific_tension_n_per_cm2=sigma, progress=lambda m: print("  " + m, flush=True))
+    with _steps(2 + bool(pairs)) as progress:  # geometry, then each condition
+        result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates, contact_pairs=pairs,
+                               posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
+                               specific_tension_n_per_cm2=sigma, progress=progress)
     rows = summarise(result)
     bands = None
     if args.contact_uncertainty:
@@ -241,7 +262,10 @@ def cmd_view(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = argparse.ArgumentParser(prog="hkf", description="High knee flexion musculoskeletal model (Kingston 2019).")
+    parser.add_argument("--version", action="version", version=f"hkf {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -260,13 +284,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_urdf)
 
     p = sub.add_parser("id", help="inverse dynamics of a lab trial (TRIAL.toml) to STO/CSV")
-    p.add_argument("trial", help="trial description (see hkf.trial)")
+    p.add_argument("trial", help="trial file (TOML; every key in docs/trial_files.md)")
     p.add_argument("-o", "--output", required=True, help="output folder (replaced as a whole)")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
     p.set_defaults(func=cmd_id)
 
     p = sub.add_parser("run", help="a lab trial through ID, static optimization and tibial force, both contact conditions")
-    p.add_argument("trial", help="trial description (see hkf.trial)")
+    p.add_argument("trial", help="trial file (TOML; every key in docs/trial_files.md)")
     p.add_argument("-o", "--output", required=True, help="output folder (replaced as a whole)")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
     p.add_argument("--contact-uncertainty", type=int, default=0, metavar="N",

@@ -7,6 +7,8 @@ layout (q, v, joints, the knee rollback law) is :mod:`hkf.coordinates`.
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +24,7 @@ from .modeldata import load_donor_model
 from .paths import MusclePaths, muscle_paths
 from .urdf_gen.build import build_model_spec
 from .urdf_gen.spec import ModelSpec, sidecar_path
-from .urdf_gen.subject import Subject
+from .urdf_gen.subject import Subject, SubjectError
 from .urdf_gen.urdf import urdf_xml
 
 log = logging.getLogger(__name__)
@@ -209,6 +211,12 @@ def build_model(subject: Subject | None = None, **subject_fields) -> HkfModel:
     other keyword arguments are :class:`~hkf.urdf_gen.subject.Subject` fields.
     """
     if subject is None:
+        known = [f.name for f in dataclasses.fields(Subject)]
+        for key in subject_fields:
+            if key not in known:
+                near = difflib.get_close_matches(key, known, n=1, cutoff=0.5)
+                raise SubjectError(f"build_model: unknown subject field {key!r}; "
+                                   + (f"did you mean {near[0]!r}? " if near else "") + f"(fields: {', '.join(known)})")
         sex = subject_fields.get("sex", "male")
         fields = {"sex": sex, **GENERIC_SUBJECTS.get(sex, {}), "name": f"generic_{sex}"}
         fields.update(subject_fields)

@@ -337,8 +337,9 @@ def solve_static_optimization(
     -------
     StaticOptimizationResult
         Frames whose muscles cannot produce τ still get a solution, with non-zero
-        reserves and ``feasible`` False (a warning lists them); frames not reaching
-        ``tol`` have ``converged`` False (a warning lists them).
+        reserves and ``feasible`` False (logged at INFO level with their indices; the result's
+        :class:`ReserveReport` summarises them); frames not reaching ``tol`` have ``converged``
+        False (a warning lists them).
 
     Raises
     ------
@@ -400,8 +401,8 @@ def solve_static_optimization(
     converged = kkt <= tol
     needs = (np.abs(reserves) > reserve_threshold_nm) & (np.abs(reserves) > reserve_fraction * np.abs(tau))
     feasible = ~needs.any(axis=1)
-    if not feasible.all():
-        _LOG.warning(
+    if not feasible.all():  # detail for -v; callers that know the trial summarise it once (hkf.study)
+        _LOG.info(
             "static optimization: muscles cannot produce tau in %d frame(s), reserves above %g N·m and %g %% "
             "of |tau|: %s",
             (~feasible).sum(),

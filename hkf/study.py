@@ -125,9 +125,22 @@ def analyse_trial(
         tibial = tibial_contact_force(model, q, loads, forces.forces_n, geometry=geometry)
         conditions[condition] = ConditionResult(condition, loads, forces, tibial)
         if not forces.solution.feasible.all():
-            log.warning("%s (%s): frames need reserve actuators (muscles too weak at σ = %g N/cm²)\n%s",
-                        name, condition, specific_tension_n_per_cm2, forces.reserves.table())
+            log.warning("%s (%s): %s", name, condition, reserve_summary(forces, motion.time_s))
     return TrialResult(name, posture, motion, phases, conditions, synthetic, model, dict(methods or {}), geometry)
+
+
+def reserve_summary(forces: MuscleForces, time_s: np.ndarray) -> str:
+    """One line on the frames that needed reserve actuators: count, share, the worst frame (its time,
+    coordinate and reserve, N·m) and the coordinate that needed them most often."""
+    sol, rep = forces.solution, forces.reserves
+    size = np.where(sol.needs_reserve, np.abs(sol.reserves_nm), 0.0)
+    k = int(np.argmax(size.max(axis=1)))
+    j = int(np.argmax(size[k]))
+    often = int(np.argmax(rep.frame_share))
+    return (f"{rep.frames_with_reserve}/{rep.frames} frames ({100 * rep.frame_share_any:.0f} %) needed reserve "
+            f"actuators at σ = {forces.specific_tension_n_per_cm2:g} N/cm²; worst frame {k} (t = {time_s[k]:.3f} s): "
+            f"{forces.balanced[j]} {sol.reserves_nm[k, j]:+.1f} N·m; most often {forces.balanced[often]} "
+            f"({100 * rep.frame_share[often]:.0f} % of frames)")
 
 
 @dataclass

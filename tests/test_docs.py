@@ -81,3 +81,16 @@ def test_example_subjects_build_models_with_their_segment_lengths(path):
     for key, joint in (("thigh_length_m", "knee_flexion"), ("shank_length_m", "ankle_tx")):
         if key in subject.anthropometrics:
             assert np.linalg.norm(spec.joint_origins_m[joint]) == pytest.approx(subject.anthropometrics[key], abs=1e-9)
+
+
+def test_cli_version_and_help_point_to_the_docs(capsys):
+    import hkf
+    from hkf.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0 and capsys.readouterr().out.strip() == f"hkf {hkf.__version__}"
+    for command in ("id", "run"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        assert "docs/trial_files.md" in capsys.readouterr().out

@@ -109,11 +109,11 @@ def test_exponent_two_matches_its_slsqp_reference():
         check_against_reference(res, 0, Rs[0], taus[0], ubs, small[1], small[2], exponent=2)
 
 
-def test_infeasible_frame_gets_reserves_and_a_warning(full, caplog):
+def test_infeasible_frame_gets_reserves_and_is_logged_with_its_index(full, caplog):
     model, R, tau, ub, _ = full
     tau = tau[:10].copy()
     tau[4] *= 40.0  # far beyond what the muscles can produce
-    with caplog.at_level(logging.WARNING, logger="hkf.optimization"):
+    with caplog.at_level(logging.INFO, logger="hkf.optimization"):
         res = solve_static_optimization(R[:10], tau, ub, model[1], activation_pairs=model[2])
     assert not res.feasible[4]
     assert np.abs(res.reserves_nm[4]).max() > 1.0
@@ -123,8 +123,10 @@ def test_infeasible_frame_gets_reserves_and_a_warning(full, caplog):
     assert res.converged.all()
     assert res.equality_residual_nm.max() <= 1e-6
     assert np.isclose(res.activations[4].max(), 1.0)  # some muscles saturate
-    messages = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    # the frame list is detail (INFO, shown by hkf -v); the one warning per trial comes from hkf.study
+    messages = [r.getMessage() for r in caplog.records if r.levelno == logging.INFO]
     assert any("cannot produce tau" in m and ": 4" in m for m in messages), messages
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
 def kkt_residual_independent(res, f, R_f, tau_f, ub, pcsa, pairs, exponent=3, active_tol=1e-9):

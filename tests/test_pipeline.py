@@ -120,6 +120,7 @@ def test_hkf_id_on_the_walking_trial(tmp_path, capsys):
     assert sto.header["hkf_hip_centre"].startswith("Harrington et al. 2007")
     assert sto.header["hkf_knee_centre"].startswith("epicondyle midpoint")
     assert sorted(verify_manifest(tmp_path / "out")["files"]) == ["walk_no_contact_id.csv", "walk_no_contact_id.sto"]
+    assert "static" not in capsys.readouterr().out  # a walk has no squat phases, and the console does not say so
 
 
 @pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")

@@ -69,9 +69,9 @@ def test_a_reserve_counts_only_above_both_thresholds():
 
 
 def test_infeasible_frames_are_logged_with_the_rule(caplog):
-    with caplog.at_level(logging.WARNING, logger="hkf.optimization"):
+    with caplog.at_level(logging.INFO, logger="hkf.optimization"):  # detail at INFO: hkf.study warns once per trial
         one_dof([100.0, 100.0, 100.0], [50.0, 150.0, 50.0])
-    messages = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    messages = [r.getMessage() for r in caplog.records if r.levelno == logging.INFO]
     assert any("cannot produce tau in 1 frame" in m and "1 N·m and 2 %" in m and ": 1" in m for m in messages)
 
 
@@ -146,3 +146,24 @@ def test_balanced_sets_compared_on_a_synthetic_kneel():
         np.testing.assert_allclose(c.tibial.residual_moment_nm[:, 1], share + d * c.tibial.force_n[:, 2], atol=1e-9)
         carried[balanced] = np.abs(share).max()
     assert carried["thesis9"] < 1e-5 < 0.1 < carried["sagittal_knee"]  # muscles balance it, or the joint carries it
+
+
+def test_a_trial_with_reserves_warns_once_per_condition_with_its_worst_frame(caplog):
+    """analyse_trial's one line per condition: count, share, the worst frame and its coordinate."""
+    from hkf.model import build_model
+    from hkf.movements import synthetic_movement
+    from hkf.study import analyse_trial
+
+    model = build_model()
+    mv = synthetic_movement(model, "FS", rate_hz=10)
+    with caplog.at_level(logging.INFO):
+        result = analyse_trial(model, mv, name="weak", wrenches=mv.wrenches_without_contact, posture="FS",
+                               phases=mv.phases, synthetic=True, specific_tension_n_per_cm2=3.0)  # 1/10 strength
+    sol = result.conditions["no_contact"].muscles.solution
+    assert not sol.feasible.all()
+    warnings = [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
+    assert len(warnings) == 1, warnings
+    size = np.where(sol.needs_reserve, np.abs(sol.reserves_nm), 0.0)
+    k = int(np.argmax(size.max(axis=1)))
+    assert f"{(~sol.feasible).sum()}/{len(sol.feasible)} frames" in warnings[0]
+    assert f"worst frame {k} " in warnings[0]
