@@ -85,23 +85,23 @@ def real_problem(data):
     """
     from hkf.dynamics import inverse_dynamics
     from hkf.io import read_trc
-    from hkf.kinematics import calibrate, load_markerset, model_kinematics, segment_poses
+    from hkf.kinematics import calibrate_static, load_markerset, model_kinematics, segment_poses
     from hkf.model import build_model
     from hkf.muscle_forces import BALANCED_SETS, activation_pairs
     from hkf.muscles import moment_arms
-    from hkf.trial import _plate
+    from hkf.trial import read_force_plates
     from hkf.urdf_gen.subject import Subject
 
     static = read_trc(data / "subject01_static.trc")
     walk = read_trc(data / "subject01_walk1.trc")
-    cal = calibrate(static, load_markerset("gait2354"))  # as bench_trial.py and hkf run
+    cal = calibrate_static(static, load_markerset("gait2354"))  # as bench_trial.py and hkf run
     model = build_model(cal.subject(Subject(sex="male", height_m=1.80, mass_kg=72.6)))
     kin = model_kinematics(segment_poses(walk, cal), model)
     grf = {"file": str(data / "subject01_walk1_grf.mot"), "body": "foot",
            "force": ["ground_force_vx", "ground_force_vy", "ground_force_vz"],
            "cop": ["ground_force_px", "ground_force_py", "ground_force_pz"],
            "moment": ["ground_torque_x", "ground_torque_y", "ground_torque_z"]}
-    plate = _plate(grf, data, "bench", kin.time, "y", 6.0)
+    plate = read_force_plates(grf, data, "bench", kin.time_s, "y", 6.0)[0]
     loads = inverse_dynamics(model, kin.q, kin.v, kin.a, wrenches=[plate])
     arms = moment_arms(model, kin.q)
     sets = {}
@@ -283,7 +283,8 @@ def opensim_static_optimization(data, frames=OPENSIM_FRAMES):
 
     Gait2354 (subject01_simbody.osim, 54 muscles), the IK motion and the GRF
     external loads of ``data``; activation exponent 3 (hkf's cubic cost, without
-    its element pairs). Not run in this environment (no opensim).
+    its element pairs). With opensim 4.6 installed (CI installs it) this AnalyzeTool set-up still stops at
+    'a storage object containing the time histories of states was not specified': the row says so.
     """
     try:
         import opensim as osim
@@ -292,7 +293,9 @@ def opensim_static_optimization(data, frames=OPENSIM_FRAMES):
     model = osim.Model(str(data / "subject01_simbody.osim"))
     motion = osim.Storage(str(data / "subject01_walk1_ik.mot"))
     t0, t1 = motion.getFirstTime(), motion.getStateVector(frames - 1).getTime()
-    tool = osim.AnalyzeTool(model)
+    tool = osim.AnalyzeTool()
+    tool.setModel(model)
+    tool.setModelFilename(str(data / "subject01_simbody.osim"))
     tool.setName("hkf_bench")
     tool.setCoordinatesFileName(str(data / "subject01_walk1_ik.mot"))
     tool.setExternalLoadsFileName(str(data / "subject01_walk1_grf.xml"))
@@ -308,7 +311,10 @@ def opensim_static_optimization(data, frames=OPENSIM_FRAMES):
     with tempfile.TemporaryDirectory() as tmp:
         tool.setResultsDir(tmp)
         start = time.process_time()
-        tool.run()
+        try:
+            tool.run()
+        except RuntimeError as exc:  # reported, never hidden: the row says why it is missing
+            return f"did not run ({str(exc).splitlines()[0][:160]})"
         elapsed = time.process_time() - start
     return frames / elapsed
 
@@ -339,6 +345,8 @@ def main():
         if fps is None:
             print(f"OpenSim StaticOptimization ({OPENSIM_FRAMES} frames): skipped, the opensim package is not "
                   "installed (issue #13 measured 3.7-8.3 frames/s with 54 muscles)")
+        elif isinstance(fps, str):
+            print(f"OpenSim StaticOptimization ({OPENSIM_FRAMES} frames): {fps}")
         else:
             print(f"OpenSim StaticOptimization, Gait2354 (54 muscles), {OPENSIM_FRAMES} frames: {fps:.1f} frames/s")
     return 0
