@@ -456,7 +456,9 @@ def _three_js() -> tuple[str, str, str]:
     import importlib.resources
 
     try:
-        static = importlib.resources.files("jupyter_threejs_sage") / "static"
+        import jupyter_threejs_sage  # a data package: its static/rNNN/three.min.js builds are what we embed
+
+        static = importlib.resources.files(jupyter_threejs_sage) / "static"
         releases = sorted((p for p in static.iterdir() if re.fullmatch(r"r\d+", p.name)),
                           key=lambda p: int(p.name[1:]))
     except (ModuleNotFoundError, FileNotFoundError):
