@@ -224,18 +224,15 @@ def calibrate_static(
     else:
         hjc = hip.proximal_local
         methods["hip_centre"] = hip.method
-    if isinstance(knee, str):
-        kjc_f = kjc_t = 0.5 * (mean["lat_epicondyle"] + mean["med_epicondyle"])
-        methods["knee_centre"] = "epicondyle midpoint (" + names("lat_epicondyle", "med_epicondyle") + ")"
-    else:
-        kjc_f, kjc_t = knee.proximal_local, knee.distal_local
-        methods["knee_centre"] = knee.method
-    if isinstance(ankle, str):
-        ajc_t = ajc_f = 0.5 * (mean["lat_malleolus"] + mean["med_malleolus"])
-        methods["ankle_centre"] = "malleoli midpoint (" + names("lat_malleolus", "med_malleolus") + ")"
-    else:
-        ajc_t, ajc_f = ankle.proximal_local, ankle.distal_local
-        methods["ankle_centre"] = ankle.method
+    def centre(method, lateral: str, medial: str, what: str):
+        """(proximal-side, distal-side) centre and its method: the landmark midpoint, or a functional axis."""
+        if isinstance(method, str):
+            mid = 0.5 * (mean[lateral] + mean[medial])
+            return mid, mid, f"{what} midpoint (" + names(lateral, medial) + ")"
+        return method.proximal_local, method.distal_local, method.method
+
+    kjc_f, kjc_t, methods["knee_centre"] = centre(knee, "lat_epicondyle", "med_epicondyle", "epicondyle")
+    ajc_t, ajc_f, methods["ankle_centre"] = centre(ankle, "lat_malleolus", "med_malleolus", "malleoli")
     methods["femur_lateral"] = (
         "greater trochanter (Appendix F)" if ms.femur_lateral == "greater_trochanter"
         else "lateral epicondyle (the marker set has no greater trochanter; Appendix F uses it)"
