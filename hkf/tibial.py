@@ -17,14 +17,20 @@ Reported in the tibia frame (thesis Table 6-2 conventions): compression
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
+from scipy.optimize import linprog
 
 from .dynamics import InverseDynamicsResult
 from .model import HkfModel
 from .coordinates import as_configurations
+from .muscle_forces import MuscleForces
 from .muscles import Geometry, muscle_geometry
+
+log = logging.getLogger(__name__)
 
 
 #: Sign convention of every reported tibial force (headers, summaries, docs/validation.md).
@@ -115,3 +121,93 @@ def tibial_contact_force(
         residual_moment_nm=residual,
         muscle_force_on_tibia_n=muscle_force,
     )
+
+
+@dataclass
+class CompressionRange:
+    """Least and greatest tibial compression that the muscles could produce (:func:`compression_range`).
+
+    Attributes
+    ----------
+    min_n, max_n : (F,) compression −F·y of the femur on the tibia (tibia frame), N; NaN where
+        ``feasible`` is False.
+    min_bw, max_bw : the same in body weights.
+    feasible : (F,) bool: some tensions within the bounds produce the balanced moments exactly.
+    min_forces_n : (F, elements) tensions (N) that give ``min_n`` (NaN rows where infeasible).
+    """
+
+    min_n: np.ndarray
+    max_n: np.ndarray
+    min_bw: np.ndarray
+    max_bw: np.ndarray
+    feasible: np.ndarray
+    min_forces_n: np.ndarray
+
+
+def _pair_rows(pairs: np.ndarray, tolerance: float, max_force_n: np.ndarray):
+    """A_ub, b_ub of (1 − t)·a_ref ≤ a_i ≤ (1 + t)·a_ref with a = F / UB (Eq 5.19), in tensions F."""
+    k, n = len(pairs), len(max_force_n)
+    if k == 0:
+        return None, None
+    i, ref = pairs[:, 0], pairs[:, 1]
+    rows = np.repeat(np.arange(2 * k), 2)
+    cols = np.column_stack([i, ref, i, ref]).reshape(-1)
+    vals = np.column_stack([1.0 / max_force_n[i], -(1.0 + tolerance) / max_force_n[ref],
+                            -1.0 / max_force_n[i], (1.0 - tolerance) / max_force_n[ref]]).reshape(-1)
+    return sparse.csr_matrix((vals, (rows, cols)), shape=(2 * k, n)), np.zeros(2 * k)
+
+
+def compression_range(
+    model: HkfModel,
+    knee_loads: InverseDynamicsResult,
+    muscles: MuscleForces,
+    geometry: Geometry,
+) -> CompressionRange:
+    """Per frame, the least and the greatest tibial compression of any muscle solution of the same problem.
+
+    The static optimization picks one set of tensions by its cost (Eq 5.15); every set with
+    0 ≤ F ≤ σ·PCSA, the balanced moments produced exactly (Σ r F = τ, no reserves) and the
+    same activation pairs (Eq 5.19) is equally in equilibrium. Compression is linear in F
+    (:func:`tibial_contact_force`: −F·y = −(RNEA knee force)·y + Σ F_i·(pull per N)_i·y), so
+    its range over that set is two linear programs per frame (HiGHS, via
+    :func:`scipy.optimize.linprog`). A measured force outside the range cannot be reached
+    by any muscle sharing with this model's geometry and inputs; a static-optimization
+    value far above the minimum is the cost function's choice (co-contraction), not
+    required by the mechanics (docs/validation.md).
+
+    Parameters
+    ----------
+    model : the model of ``muscles``.
+    knee_loads : the internal inverse-dynamics result the static optimization balanced.
+    muscles : :func:`~hkf.muscle_forces.static_optimization` result (balanced moment arms,
+        τ, σ and activation pairs are taken from it).
+    geometry : :func:`~hkf.muscles.muscle_geometry` of the same frames.
+    """
+    sol = muscles.solution
+    arms, tau = muscles.moment_arms_m, sol.tau_nm  # (F, n, d), (F, d)
+    F = len(tau)
+    if knee_loads.knee.force.shape != (F, 3) or geometry.knee_force_per_n.shape[0] != F:
+        raise ValueError(f"knee_loads, muscles and geometry must have the same frames ({F})")
+    ub = model.muscles.max_force_n(muscles.specific_tension_n_per_cm2)
+    a_ub, b_ub = _pair_rows(np.asarray(sol.activation_pairs, int).reshape(-1, 2), sol.pair_tolerance, ub)
+    bounds = np.column_stack([np.zeros_like(ub), ub])
+    rnea = -knee_loads.knee.force[:, 1]
+    lo, hi = np.full(F, np.nan), np.full(F, np.nan)
+    forces = np.full((F, len(ub)), np.nan)
+    for f in range(F):
+        c = geometry.knee_force_per_n[f, :, 1]
+        for sign, out in ((1.0, lo), (-1.0, hi)):
+            res = linprog(sign * c, A_ub=a_ub, b_ub=b_ub, A_eq=arms[f].T, b_eq=tau[f], bounds=bounds,
+                          method="highs")
+            if res.status == 0:
+                out[f] = rnea[f] + sign * res.fun
+                if sign > 0:
+                    forces[f] = res.x
+            elif res.status != 2:  # 2: infeasible, reported through ``feasible``
+                raise RuntimeError(f"compression_range: frame {f}: HiGHS stopped: {res.message}")
+    feasible = np.isfinite(lo) & np.isfinite(hi)
+    if not feasible.all():
+        log.info("compression_range: %d of %d frames have no muscle solution without reserves",
+                 int((~feasible).sum()), F)
+    bw = model.body_weight_n
+    return CompressionRange(lo, hi, lo / bw, hi / bw, feasible, forces)

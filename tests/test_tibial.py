@@ -130,3 +130,92 @@ def test_quiet_standing_tibial_force_is_in_published_range():
         res = tibial_contact_force(model, q, loads, forces.forces_n)
         assert 0.4 <= res.compression_bw[0] <= 2.0, res.compression_bw
         assert abs(res.ap_shear_bw[0]) < 0.3 and abs(res.ml_shear_bw[0]) < 0.3
+
+
+@pytest.fixture(scope="module")
+def squat_frames(model):
+    """Three static frames (knee 20°, 60°, 100°), half the body weight on the heel–forefoot line."""
+    from hkf.muscle_forces import static_optimization
+    from hkf.muscles import muscle_geometry
+
+    knees = np.array([20.0, 60.0, 100.0])
+    q = model.q_reference({"knee_flexion": knees, "hip_flexion": 0.8 * knees, "ankle_flexion": 0.3 * knees},
+                          degrees=True)
+    d = model.pin_model.createData()
+    cops = []
+    for qi in q:
+        pin.framesForwardKinematics(model.pin_model, d, qi)
+        ajc = d.oMf[model.body_frame_ids["foot"]].translation
+        heel = d.oMf[model.pin_model.getFrameId("lm_heel")].translation
+        cops.append([ajc[0] + 0.04, heel[1] - 0.02, ajc[2]])
+    grf = PointForce("foot", np.tile([0.0, 0.5 * model.body_weight_n, 0.0], (3, 1)), np.array(cops))
+    zeros = np.zeros((3, model.pin_model.nv))
+    loads = inverse_dynamics(model, q, zeros, zeros, [grf])
+    forces = static_optimization(model, q, loads.tau)
+    return q, loads, forces, muscle_geometry(model, q)
+
+
+def test_compression_range_brackets_the_optimum_and_its_minimum_is_a_solution(model, squat_frames):
+    from hkf.tibial import compression_range
+
+    q, loads, forces, geometry = squat_frames
+    assert forces.solution.feasible.all()
+    r = compression_range(model, loads, forces, geometry)
+    so = tibial_contact_force(model, q, loads, forces.forces_n, geometry=geometry).compression_n
+    assert r.feasible.all()
+    assert np.all(r.min_n <= so + 1e-6) and np.all(so <= r.max_n + 1e-6)
+    assert np.all(r.max_n - r.min_n > 10.0)  # redundant muscles: a range, not a point
+    # The minimising tensions are a solution of the same problem (equilibrium, bounds, Eq 5.19 pairs) ...
+    F = r.min_forces_n
+    ub = model.muscles.max_force_n(forces.specific_tension_n_per_cm2)
+    np.testing.assert_allclose(np.einsum("fnd,fn->fd", forces.moment_arms_m, F), forces.solution.tau_nm, atol=1e-5)
+    assert np.all(F >= -1e-7) and np.all(F <= ub + 1e-6)
+    a = F / ub
+    i, ref = forces.solution.activation_pairs.T
+    t = forces.solution.pair_tolerance
+    assert np.all(a[:, i] <= (1 + t) * a[:, ref] + 1e-7) and np.all(a[:, i] >= (1 - t) * a[:, ref] - 1e-7)
+    # ... whose compression the free body of tibial_contact_force confirms.
+    np.testing.assert_allclose(tibial_contact_force(model, q, loads, F, geometry=geometry).compression_n, r.min_n,
+                               atol=1e-6)
+
+
+def test_compression_minimum_agrees_with_an_independent_qp_solver(model, squat_frames):
+    """OSQP on the same feasible set (activations a = F/UB, a tiny quadratic term) finds the HiGHS minimum."""
+    from qpsolvers import solve_qp
+    from scipy import sparse
+
+    from hkf.tibial import compression_range
+
+    q, loads, forces, geometry = squat_frames
+    r = compression_range(model, loads, forces, geometry)
+    ub = model.muscles.max_force_n(forces.specific_tension_n_per_cm2)
+    n = len(ub)
+    i, ref = forces.solution.activation_pairs.T
+    t = forces.solution.pair_tolerance
+    k = len(i)
+    rows = np.r_[np.arange(k), np.arange(k), k + np.arange(k), k + np.arange(k)]
+    cols = np.r_[i, ref, i, ref]
+    vals = np.r_[np.ones(k), -(1 + t) * np.ones(k), -np.ones(k), (1 - t) * np.ones(k)]
+    G = sparse.csc_matrix((vals, (rows, cols)), shape=(2 * k, n))
+    for f in range(len(q)):
+        c = geometry.knee_force_per_n[f, :, 1] * ub  # compression per unit activation, N
+        A = sparse.csc_matrix(forces.moment_arms_m[f].T * ub)
+        a = solve_qp(sparse.identity(n, format="csc") * 1e-3, c, G, np.zeros(2 * k), A, forces.solution.tau_nm[f],
+                     np.zeros(n), np.ones(n), solver="osqp", eps_abs=1e-9, eps_rel=1e-9, max_iter=200000)
+        assert a is not None
+        qp_min = -loads.knee.force[f, 1] + c @ a
+        assert qp_min == pytest.approx(r.min_n[f], abs=2.0)  # N; the 1e-3 quadratic term moves it by < 1 N
+
+
+def test_compression_range_reports_frames_the_muscles_cannot_balance(model, squat_frames):
+    from dataclasses import replace
+
+    from hkf.tibial import compression_range
+
+    q, loads, forces, geometry = squat_frames
+    tau = forces.solution.tau_nm.copy()
+    tau[1, forces.balanced.index("knee_flexion")] = -1e5  # far beyond every extensor together
+    strained = replace(forces, solution=replace(forces.solution, tau_nm=tau))
+    r = compression_range(model, loads, strained, geometry)
+    assert r.feasible.tolist() == [True, False, True]
+    assert np.isnan(r.min_n[1]) and np.isnan(r.max_n[1]) and np.isnan(r.min_forces_n[1]).all()
