@@ -14,7 +14,12 @@ Everything in docs/validation.md comes from one run of this script (about
   coordinates; on Gait2354 the stance knee and hip flexion moments against
   the peer's OpenSim inverse dynamics (R²);
 * Grand Challenge 4 (instrumented knee): tibial compression against the
-  measured implant force over stance (RMSD, R²), like thesis Table 5-4;
+  measured implant force over stance (RMSD, R²), like thesis Table 5-4; the
+  least and greatest compression any muscle sharing gives
+  (``hkf.compression_range``) against the implant; the trial's EMG against
+  the model's muscle forces per stance window;
+* every walk with the knee alignments and with the passive hip moment
+  (``passive = "riener_edrich_1999"``);
 * the six synthetic high-flexion postures against thesis Tables 6-1 and 6-2.
 
 Shear conventions: hkf reports the force of the femur ON the tibia in the
@@ -39,16 +44,18 @@ sys.path.insert(0, str(HERE))
 import knee_force_gc4  # noqa: E402  (examples/ is not a package)
 
 from hkf.contact import POSTURES  # noqa: E402
+from hkf.emg import linear_envelope, read_emg  # noqa: E402
 from hkf.io import read_mot  # noqa: E402
 from hkf.model import build_model  # noqa: E402
 from hkf.movements import synthetic_movement  # noqa: E402
 from hkf.muscles import knee_crossing_lines  # noqa: E402
-from hkf.tibial import SHEAR_CONVENTION  # noqa: E402
+from hkf.tibial import SHEAR_CONVENTION, compression_range  # noqa: E402
 from hkf.study import analyse_trial, summarise, thesis_table_6_1, thesis_table_6_2  # noqa: E402
 from hkf.trial import load_trial  # noqa: E402
 
 WALKS = (
     ("Gait2354 subject01 walk1", "gait2354_walk.toml"),
+    ("Gait2354 subject01 walk1, OpenSim's hip centre", "gait2354_walk_opensim_hip.toml"),
     ("GC6 DM smooth1", "gc6_dm_smooth1.toml"),
     ("GC6 DM bouncy5", "gc6_dm_bouncy5.toml"),
     ("GC4 JW ngait_og3", "gc4_jw_gait.toml"),
@@ -103,17 +110,87 @@ def _gait2354_moments(trial, loads, stance, data: Path) -> str:
     return "vs OpenSim ID: " + ", ".join(out)
 
 
-def _gc4_measured(trial, compression_bw, stance, data: Path) -> str:
+def _gc4_implant_bw(trial, data: Path) -> np.ndarray:
+    """The implant's total axial force (BW) at each marker frame of the GC4 trial (NaN where not recorded)."""
     kin = trial.kinematics
     rows = knee_force_gc4.measured_force_bw(data / "gc4_jw_gait" / "jw_ngait_og3_knee_forces.csv")
     row = np.rint(kin.time_s * kin.rate_hz).astype(int) + 1 - knee_force_gc4.FIRST_FRAME
     inside = (row >= 0) & (row < len(rows))
     measured = np.full(len(row), np.nan)
     measured[inside] = rows[row[inside]]
+    return measured
+
+
+def _gc4_measured(trial, compression_bw, stance, data: Path) -> str:
+    measured = _gc4_implant_bw(trial, data)
     used = stance & np.isfinite(measured)
     s = knee_force_gc4.compare(compression_bw[used], measured[used])
     return (f"vs implant ({used.sum()} stance frames): RMSD {s['rmsd_bw']:.2f} BW, R² {s['r2_determination']:.2f} "
             f"(r² {s['r2_pearson']:.2f}); peaks hkf {s['peak_predicted_bw']:.2f} / measured {s['peak_measured_bw']:.2f} BW")
+
+
+#: GC4 EMG channel (C3D analog label) → hkf muscle.
+GC4_EMG = {"rf": "Rectus Femoris", "vaslat": "Vastus Lateralis", "vasmed": "Vastus Medialis",
+           "bifeml": "Biceps Femoris", "semimem": "Semimembranosus", "sartorius": "Sartorius",
+           "medgas": "Gastrocnemius Medialis", "latgas": "Gastrocnemius Lateralis", "soleus": "Soleus",
+           "tibant": "Tibialis Anterior", "peronl": "Peroneus Longus", "tfl": "Tensor Fasciae Latae",
+           "gmed": "Gluteus Medius", "gmax": "Gluteus Maximus", "addmag": "Adductor Magnus"}
+#: Parts of each complete stance compared with the EMG (fractions of the stance's duration).
+STANCE_WINDOWS = {"loading (0–20 %)": (0.0, 0.2), "mid stance (20–60 %)": (0.2, 0.6),
+                  "push-off (60–100 %)": (0.6, 1.0)}
+
+
+def _stance_windows(stance: np.ndarray) -> dict:
+    """Window name → frame mask over the complete stances (:data:`STANCE_WINDOWS`)."""
+    edges = np.flatnonzero(np.diff(np.r_[0, stance.astype(int), 0]))
+    masks = {w: np.zeros_like(stance) for w in STANCE_WINDOWS}
+    for start, stop in zip(edges[::2], edges[1::2]):
+        phase = (np.arange(start, stop) - start) / (stop - start)
+        for w, (lo, hi) in STANCE_WINDOWS.items():
+            masks[w][start:stop] |= (phase >= lo) & (phase < hi)
+    return masks
+
+
+def gc4_emg_rows(trial, c, stance: np.ndarray, data: Path) -> list[str]:
+    """Table rows: per muscle and stance window, the measured EMG (zero-lag 6 Hz linear envelope, % of the
+    channel's peak in the trial: no MVC trial is shipped) against hkf's force (mean % of maximum)."""
+    emg = read_emg(data / "gc4_jw_gait" / "jw_ngait_og3.c3d", GC4_EMG)
+    envelope = linear_envelope(emg.data, emg.rate_hz, cutoff_hz=6.0, zero_phase=True)
+    envelope = 100.0 * envelope / envelope.max(axis=0)
+    t = trial.kinematics.time_s
+    at_frames = np.column_stack([np.interp(t, emg.time_s, envelope[:, k]) for k in range(envelope.shape[1])])
+    model_pct = c.muscles.percent_max_by_muscle()
+    masks = _stance_windows(stance)
+    rows = []
+    for k, muscle in enumerate(emg.labels):
+        m = c.muscles.muscle_names.index(muscle)
+        cells = [f"{at_frames[mask, k].mean():.0f} | {model_pct[mask, m].mean():.0f}" for mask in masks.values()]
+        rows.append(f"| {muscle} | " + " | ".join(cells) + " |")
+    return rows
+
+
+def gc4_range(trial, result, stance: np.ndarray, data: Path) -> str:
+    """Where the implant force lies against the least and greatest compression that any muscle sharing of
+    the same problem gives (:func:`hkf.tibial.compression_range`), over the stance frames."""
+    c = result.conditions["no_contact"]
+    r = compression_range(trial.model, c.loads, c.muscles, result.geometry)
+    measured = _gc4_implant_bw(trial, data)
+    used = stance & np.isfinite(measured) & r.feasible
+    below = measured[used] < r.min_bw[used]
+    above = measured[used] > r.max_bw[used]
+    s = knee_force_gc4.compare(r.min_bw[used], measured[used])
+    so = c.tibial.compression_bw
+    k = int(np.flatnonzero(stance)[np.argmax(so[stance])])
+    windows = _stance_windows(stance)
+    share = ", ".join(f"{w} {100 * np.mean(measured[used & m] < r.min_bw[used & m]):.0f} %"
+                      for w, m in windows.items() if (used & m).any())
+    return (f"over {used.sum()} stance frames (where the muscles can balance the moments without reserves, "
+            f"{(stance & ~r.feasible).sum()} frames excepted), the implant force is below the least "
+            f"compression in {100 * below.mean():.0f} % ({share}), inside the range in "
+            f"{100 * (~below & ~above).mean():.0f} %, above it in {100 * above.mean():.0f} %; the least "
+            f"compression against the implant: RMSD {s['rmsd_bw']:.2f} BW, peak {s['peak_predicted_bw']:.2f} BW. "
+            f"At hkf's peak (frame {k}, t = {trial.kinematics.time_s[k]:.2f} s): least {r.min_bw[k]:.2f}, "
+            f"static optimization {so[k]:.2f}, greatest {r.max_bw[k]:.2f}, implant {measured[k]:.2f} BW")
 
 
 def decomposition(model, q: np.ndarray, c, k: int) -> str:
@@ -173,6 +250,9 @@ def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
                 NOTES[f"gc6 eversion {balanced}"] = eversion_capacity(trial.model, c, stance)
             elif toml.startswith("gc4"):
                 extra = _gc4_measured(trial, comp, stance, data)
+                if balanced == sets[0]:
+                    NOTES["gc4 range"] = gc4_range(trial, result, stance, data)
+                    NOTES["gc4 emg"] = gc4_emg_rows(trial, c, stance, data)
                 NOTES[f"gc4 {balanced}"] = (f"frame {k} (t = {kin.time_s[k]:.2f} s, knee {np.degrees(kin.q[k, trial.model.q_index['knee_flexion']]):.0f}°): "
                                             + decomposition(trial.model, kin.q, c, k))
             out.append(WalkRow(label, balanced, int(stance.sum()), float(comp[k]), float(c.tibial.ap_shear_bw[k]),
@@ -184,6 +264,24 @@ def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
 
 
 KNEE_ALIGNMENTS = ("none", "static", "static_torsion")
+
+
+def _variant_row(label: str, variant: str, trial, data: Path, balanced: str, sigma: float, **options) -> str:
+    """Table row of one walk run with one variant: peak compression and reserves over the complete stances,
+    and the implant comparison on GC4."""
+    kin = trial.kinematics
+    stance = _stance(trial)
+    result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates, methods=kin.methods,
+                           specific_tension_n_per_cm2=sigma, balanced=balanced, **options)
+    c = result.conditions["no_contact"]
+    comp = c.tibial.compression_bw
+    rep = c.muscles.reserves
+    worst = sorted(zip(rep.frame_share, rep.coordinates), reverse=True)[:2]
+    extra = _gc4_measured(trial, comp, stance, data) if trial.name.startswith("JW") else ""
+    print(f"  {label} [{variant}]: peak {comp[stance].max():.2f} BW", flush=True)
+    return (f"| {label} | {variant} | {comp[stance].max():.2f} | "
+            f"{100 * (~c.muscles.solution.feasible[stance]).mean():.0f} % | "
+            + (", ".join(f"{n} {100 * s:.0f} %" for s, n in worst if s > 0) or "none") + f" | {extra} |")
 
 
 def knee_alignments(data: Path, balanced: str, sigma: float) -> list[str]:
@@ -201,19 +299,17 @@ def knee_alignments(data: Path, balanced: str, sigma: float) -> list[str]:
                 trial = load_trial(variant)
             finally:
                 variant.unlink()
-            kin = trial.kinematics
-            stance = _stance(trial)
-            result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates,
-                                   methods=kin.methods, specific_tension_n_per_cm2=sigma, balanced=balanced)
-            c = result.conditions["no_contact"]
-            comp = c.tibial.compression_bw
-            rep = c.muscles.reserves
-            worst = sorted(zip(rep.frame_share, rep.coordinates), reverse=True)[:2]
-            extra = _gc4_measured(trial, comp, stance, data) if toml.startswith("gc4") else ""
-            rows.append(f"| {label} | {alignment} | {comp[stance].max():.2f} | "
-                        f"{100 * (~c.muscles.solution.feasible[stance]).mean():.0f} % | "
-                        + (", ".join(f"{n} {100 * s:.0f} %" for s, n in worst if s > 0) or "none") + f" | {extra} |")
-            print(f"  {label} [{alignment}]: peak {comp[stance].max():.2f} BW", flush=True)
+            rows.append(_variant_row(label, alignment, trial, data, balanced, sigma))
+    return rows
+
+
+def passive_hip(data: Path, balanced: str, sigma: float) -> list[str]:
+    """Table rows: each walk without and with the passive hip moment of Riener & Edrich (1999)."""
+    rows = []
+    for label, toml in WALKS:
+        trial = load_trial(HERE / "trials" / toml)
+        for passive in (None, "riener_edrich_1999"):
+            rows.append(_variant_row(label, passive or "none", trial, data, balanced, sigma, passive=passive))
     return rows
 
 
@@ -276,6 +372,8 @@ def main(argv=None) -> int:
     walk_rows = walks(args.data, args.sets, args.sigma)
     print("knee alignments:")
     alignment_rows = knee_alignments(args.data, args.sets[0], args.sigma)
+    print("passive hip:")
+    passive_rows = passive_hip(args.data, args.sets[0], args.sigma)
     print("postures:")
     posture_rows, effect_rows = postures(args.sets, args.sigma)
     ratios = tendon_ratios()
@@ -323,6 +421,31 @@ def main(argv=None) -> int:
         "(share of all frames) | comparison |",
         "|---|---|---|---|---|---|",
         *alignment_rows,
+        "",
+        f"### GC4: what the mechanics allow, and what the EMG says ({first})",
+        "",
+        "**Least and greatest compression** (`hkf.compression_range`: over every set of element tensions within "
+        "σ·PCSA that produces the balanced moments exactly and keeps the activation pairs of Eq 5.19, two linear "
+        "programs per frame): " + NOTES.get("gc4 range", "n/a") + ".",
+        "",
+        "**EMG against the model** (the trial's own surface EMG; zero-lag 6 Hz linear envelope as % of each "
+        "channel's peak in the trial, since no MVC trial is shipped; hkf: mean force as % of maximum). "
+        "Means over the complete right stances' windows.",
+        "",
+        "| muscle | " + " | ".join(f"{w}: EMG % of peak | hkf % max" for w in STANCE_WINDOWS) + " |",
+        "|---|" + "---|---|" * len(STANCE_WINDOWS),
+        *NOTES.get("gc4 emg", []),
+        "",
+        f"### The passive hip moment (`passive = \"riener_edrich_1999\"`, {first})",
+        "",
+        "`none` (default, as the thesis): the muscles produce the whole hip moment; `riener_edrich_1999`: the "
+        "passive hip flexion moment of Riener & Edrich (1999) is taken off the muscles first (`hkf.passive`). "
+        "Peak compression and reserves over the complete stances.",
+        "",
+        "| walk | passive hip | peak COMP (BW) | stance frames with reserves | coordinates needing reserves "
+        "(share of all frames) | comparison |",
+        "|---|---|---|---|---|---|",
+        *passive_rows,
         "",
         "## Six synthetic postures, static phase, against thesis Table 6-2 (mean (SD); AP and ML in the thesis' "
         "convention, −1 × hkf's)",

@@ -22,6 +22,7 @@ from .coordinates import ROTATIONAL_COORDINATES
 from .model import HkfModel
 from .muscles import moment_arms as compute_moment_arms
 from .optimization import ReserveReport, StaticOptimizationResult, solve_static_optimization
+from .passive import passive_moments
 
 SPECIFIC_TENSIONS_N_PER_CM2 = (30.0, 61.0, 88.0)  # thesis Table 5-4; 30 is its best
 GASTROCNEMIUS_PAIR = ("Gastrocnemius Lateralis 1", "Gastrocnemius Medialis 1")
@@ -100,6 +101,9 @@ class MuscleForces:
     muscle_index : (elements,) element → muscle.
     moment_arms_m : (frames, elements, len(balanced)) moment arms used.
     specific_tension_n_per_cm2 : σ.
+    passive : the passive-moment law taken off the muscles (:mod:`hkf.passive`), or None.
+    passive_nm : (frames, len(balanced)) those passive generalized forces, N·m (None without a law);
+        the muscles and reserves produced ``solution.tau_nm`` = inverse-dynamics τ − passive.
     """
 
     solution: StaticOptimizationResult
@@ -110,6 +114,8 @@ class MuscleForces:
     moment_arms_m: np.ndarray
     specific_tension_n_per_cm2: float
     balanced_set: str | None = None
+    passive: str | None = None
+    passive_nm: np.ndarray | None = None
 
     @property
     def forces_n(self) -> np.ndarray:
@@ -141,6 +147,7 @@ def static_optimization(
     partition_constraints: bool = True,
     solver: str = "osqp",
     moment_arms_m: np.ndarray | None = None,
+    passive: str | None = None,
     **solver_options,
 ) -> MuscleForces:
     """Muscle-element forces that balance the joint moments with minimal cubic stress.
@@ -160,6 +167,9 @@ def static_optimization(
     partition_constraints : impose the 105 + 1 activation pairs of Eq 5.19.
     moment_arms_m : (frames, elements, nv) moment arms of q if already computed
         (:func:`hkf.muscles.moment_arms`), e.g. shared by two contact conditions.
+    passive : None (default, as the thesis: muscles carry the whole moment) or a law of
+        :data:`hkf.passive.PASSIVE_LAWS` whose passive moments are taken off τ first
+        ("riener_edrich_1999": the passive hip flexion moment of stretched hip tissue).
     solver : "osqp" or "proxqp"; other keyword arguments go to
         :func:`~hkf.optimization.solve_static_optimization` (tol, max_iter,
         reserve_weight, reserve_threshold_nm, reserve_fraction, ...).
@@ -174,9 +184,10 @@ def static_optimization(
     if len(arms) != len(tau):
         raise ValueError(f"q has {len(arms)} frames, tau {len(tau)}")
     m = model.muscles
+    passive_nm = None if passive is None else passive_moments(passive, q)[:, cols]
     solution = solve_static_optimization(
         arms,
-        tau[:, cols],
+        tau[:, cols] if passive_nm is None else tau[:, cols] - passive_nm,
         m.max_force_n(specific_tension_n_per_cm2),
         m.pcsa_m2,
         activation_pairs=activation_pairs(model) if partition_constraints else None,
@@ -185,4 +196,4 @@ def static_optimization(
         **solver_options,
     )
     return MuscleForces(solution, balanced, m.names, m.muscle_names, m.muscle_index, arms,
-                        specific_tension_n_per_cm2, set_name)
+                        specific_tension_n_per_cm2, set_name, passive, passive_nm)

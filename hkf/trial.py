@@ -67,6 +67,7 @@ A trial file (paths relative to it)::
     [options]
     cutoff_hz = 6.0              # low-pass of markers and plates, Hz
     specific_tension_n_per_cm2 = 30.0
+    passive_moments = "none"     # or "riener_edrich_1999": passive hip flexion moment (hkf.passive)
     crop = "none"                # default, strict: every required marker in every frame (gaps
                                  # of at most 10 frames filled); "longest_complete": analyse the
                                  # longest span where they all are (logged, and written to the
@@ -109,6 +110,7 @@ from .kinematics import (
 )
 from .kinematics.signal import true_runs
 from .model import HkfModel, build_model
+from .passive import PASSIVE_LAWS
 from .urdf_gen.build import with_tibial_torsion
 from .urdf_gen.subject import Subject, SubjectError
 
@@ -153,7 +155,8 @@ TRIAL_SCHEMA = {
                      "body": "string", "threshold_n": "number", "name": "string"},
     "contact": {"source": "string", "posture": "string", "dataset": "string", "measured": "tables"},
     "contact.measured": {"file": "string", "index": "string", "region": "string", "frame": "string"},
-    "options": {"cutoff_hz": "number", "specific_tension_n_per_cm2": "number", "crop": "string"},
+    "options": {"cutoff_hz": "number", "specific_tension_n_per_cm2": "number", "crop": "string",
+                "passive_moments": "string"},
 }
 
 _KINDS = {
@@ -289,6 +292,10 @@ def read_trial_file(path: str | Path) -> dict:
     crop = doc.get("options", {}).get("crop", "none")
     if crop not in CROP_MODES:
         raise TrialError(f"{path} [options] crop = {crop!r}; valid: {', '.join(map(repr, CROP_MODES))}")
+    passive = doc.get("options", {}).get("passive_moments", "none")
+    if passive != "none" and passive not in PASSIVE_LAWS:
+        raise TrialError(f"{path} [options] passive_moments = {passive!r}; valid: "
+                         + ", ".join(map(repr, ("none",) + PASSIVE_LAWS)))
     alignment = doc.get("markers", {}).get("knee_alignment", "static")
     if alignment not in KNEE_ALIGNMENTS:
         raise TrialError(f"{path} [markers] knee_alignment = {alignment!r}; valid: {', '.join(map(repr, KNEE_ALIGNMENTS))}")
