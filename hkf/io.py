@@ -29,8 +29,8 @@ TRC
     marker) unless ``zero_is_missing=False``.
 MOT / STO
     OpenSim tables: ``key=value`` header lines (``inDegrees``, ``nRows``,
-    ``nColumns`` among them) up to ``endheader``, a row of column labels
-    starting with ``time``, then numbers.
+    ``nColumns`` among them; hkf adds ``hkf_units``) up to ``endheader``, a row
+    of column labels starting with ``time``, then numbers.
 OSIM
     OpenSim 4 model XML: only its markers (body, location) and where each
     joint sits on its parent body are read (:func:`read_osim`).
@@ -80,6 +80,8 @@ __all__ = [
     "write_sto",
     "write_mot",
     "write_csv",
+    "write_sto_csv",
+    "UNITS_KEY",
 ]
 
 log = logging.getLogger(__name__)
@@ -115,6 +117,10 @@ _LAB_FROM_SOURCE = {
     "y": np.eye(3),
     "z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]),
 }
+
+
+#: STO/MOT header key of the column units that :func:`write_sto` writes and :func:`read_mot` reads.
+UNITS_KEY = "hkf_units"
 
 
 class LabFileError(HkfError):
@@ -549,6 +555,22 @@ def read_trc(path: str | Path, *, up_axis: str = "y", zero_is_missing: bool = Tr
     return MarkerData(table[:, 1], labels, data, rate, "m", str(path), unit)
 
 
+def _format_rows(table: np.ndarray, sep: str, nan: str) -> list[str]:
+    """Each row of a 2-D float table as one line, every value ``%.10g``, ``sep`` between them, NaN as ``nan``.
+
+    One ``%`` per row over a preformatted pattern (not one format call per value); rows holding NaN
+    are formatted value by value so that NaN can be written as ``nan`` ("" for a gap, "nan", ...).
+    """
+    table = np.asarray(table, dtype=float)
+    if table.ndim != 2:
+        raise ValueError(f"a table must be 2-D, got shape {table.shape}")
+    pattern = sep.join(["%.10g"] * table.shape[1])
+    lines = [pattern % tuple(row) for row in table.tolist()]
+    for k in np.flatnonzero(np.isnan(table).any(axis=1)):
+        lines[k] = sep.join(nan if x != x else "%.10g" % x for x in table[k].tolist())
+    return lines
+
+
 def write_trc(path: str | Path, markers: MarkerData, *, units: str = "mm") -> Path:
     """Write markers as an OpenSim TRC file (Y up, as hkf holds them), readable by :func:`read_trc`.
 
@@ -572,9 +594,8 @@ def write_trc(path: str | Path, markers: MarkerData, *, units: str = "mm") -> Pa
         "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(n_markers)),
     ]
     values = markers.data.reshape(n_frames, -1) / LENGTH_SCALE[units]
-    for k in range(n_frames):
-        fields = ["" if np.isnan(x) else f"{x:.10g}" for x in values[k]]
-        lines.append("\t".join([str(k + 1), f"{markers.time_s[k]:.10g}"] + fields))
+    rows = _format_rows(np.column_stack([markers.time_s, values]), "\t", "")
+    lines += [f"{k + 1}\t{row}" for k, row in enumerate(rows)]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
@@ -595,12 +616,13 @@ def read_mot(path: str | Path) -> TimeSeries:
     must be finite and strictly increasing. Values are returned as stored:
     angular columns stay in degrees when ``in_degrees`` is True, because only
     the model knows which columns are angles (OpenSim mixes angles and
-    translations).
+    translations). ``units`` are those of the header's ``hkf_units`` line
+    (:func:`write_sto`), not converted; ``""`` where the file has none.
 
     Raises
     ------
     LabFileError
-        No ``endheader``, a bad ``inDegrees``/``nRows``/``nColumns`` value or
+        No ``endheader``, a bad ``inDegrees``/``nRows``/``nColumns``/``hkf_units`` value or
         count, first column not ``time``, an empty or repeated label, no data
         rows, a row with the wrong number of fields, a field that is not a
         number, a time that does not increase, or text that is not UTF-8. The
@@ -658,9 +680,18 @@ def read_mot(path: str | Path) -> TimeSeries:
                 what = "data rows follow" if key == "nRows" else f"columns are labelled on line {label_line}"
                 raise LabFileError(f"{where}: {key}={header[key]} but {found} {what}")
     _check_time(table[:, 0], [n for n, _ in body[1:]], path, labels[0])
+    units = [""] * len(labels)
+    if UNITS_KEY in header:
+        units = [u.strip() for u in header[UNITS_KEY].split(",")]
+        where = f"{path}: line {header_line[UNITS_KEY]}"
+        if len(units) != len(labels):
+            raise LabFileError(f"{where}: {UNITS_KEY} lists {len(units)} units but {len(labels)} columns are "
+                               f"labelled on line {label_line}")
+        if units[0] not in ("", "s"):
+            raise LabFileError(f"{where}: {UNITS_KEY} gives time in {units[0]!r}; STO/MOT time is in s")
     return TimeSeries(
         time_s=table[:, 0], labels=tuple(labels[1:]), data=table[:, 1:], rate_hz=_rate_of(table[:, 0]),
-        units=("",) * (len(labels) - 1), in_degrees=in_degrees, header=header, name=name, source=str(path),
+        units=tuple(units[1:]), in_degrees=in_degrees, header=header, name=name, source=str(path),
     )
 
 
@@ -682,17 +713,34 @@ def write_sto(path: str | Path, series: TimeSeries, *, in_degrees: bool | None =
         known from one of them.
 
     ``series.header`` entries other than those written here (version, nRows,
-    nColumns, inDegrees) follow as ``key=value`` lines, e.g. how the data were
-    made; keys are letters, digits, ``_`` and ``.``, values one line.
+    nColumns, inDegrees, hkf_units) follow as ``key=value`` lines, e.g. how the data were
+    made; keys are letters, digits, ``_`` and ``.``, values one line. Where a column's unit
+    is known, ``hkf_units`` lists the unit of every column, time (``s``) first, comma
+    separated in the order of the labels (empty where unknown), e.g.
+    ``hkf_units=s,deg,m``; :func:`read_mot` reads it back into ``TimeSeries.units``.
+    Values are written ``%.10g``; NaN as ``nan``.
     """
-    path = Path(path)
+    return _write_sto(Path(path), series, in_degrees, _format_rows(_with_time(series), "\t", "nan"))
+
+
+def _with_time(series: TimeSeries) -> np.ndarray:
+    return np.column_stack([series.time_s, series.data])
+
+
+def _write_sto(path: Path, series: TimeSeries, in_degrees: bool | None, rows: list[str]) -> Path:
+    """:func:`write_sto` of rows already formatted (tab separated, time first)."""
     flag = series.in_degrees if in_degrees is None else in_degrees
     if flag is None:
         raise ValueError(f"{path}: state in_degrees (the series does not say whether its angles are degrees)")
     n_rows, n_cols = series.data.shape
     extra = []
+    if any(series.units):
+        bad = [u for u in series.units if "," in u or "\n" in u]
+        if bad:
+            raise ValueError(f"{path}: unit {bad[0]!r} cannot be written in hkf_units (no commas or line breaks)")
+        extra.append(f"{UNITS_KEY}=" + ",".join(("s",) + tuple(series.units)))
     for key, value in series.header.items():
-        if key in ("version", "nRows", "nColumns", "inDegrees"):
+        if key in ("version", "nRows", "nColumns", "inDegrees", UNITS_KEY):
             continue
         value = str(value)
         if not re.fullmatch(r"[A-Za-z0-9_.]+", key) or "\n" in value or value.strip().lower() == "endheader":
@@ -708,9 +756,7 @@ def write_sto(path: str | Path, series: TimeSeries, *, in_degrees: bool | None =
         "endheader",
         "\t".join(("time",) + tuple(series.labels)),
     ]
-    table = np.column_stack([series.time_s, series.data])
-    lines += ["\t".join(f"{x:.10g}" for x in row) for row in table]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    path.write_text("\n".join(lines + rows) + "\n", encoding="utf-8")
     return path
 
 
@@ -848,13 +894,31 @@ def write_csv(path: str | Path, series: TimeSeries, *, delimiter: str = ",") -> 
     read back with :func:`read_csv` their unit must then be stated.
     """
     path = Path(path)
+    if delimiter.isalnum() or delimiter in ".+-" or len(delimiter) != 1:
+        raise ValueError(f"{path}: delimiter {delimiter!r} could be part of a number; use one of , ; or a tab")
+    return _write_csv(path, series, delimiter, _format_rows(_with_time(series), delimiter, ""))
+
+
+def _write_csv(path: Path, series: TimeSeries, delimiter: str, rows: list[str]) -> Path:
+    """:func:`write_csv` of rows already formatted (``delimiter`` separated, time first, NaN empty)."""
     header = ["time [s]"] + [f"{lab} [{u}]" if u else lab for lab, u in zip(series.labels, series.units)]
-    table = np.column_stack([series.time_s, series.data])
     with path.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh, delimiter=delimiter)
-        writer.writerow(header)
-        writer.writerows([["" if np.isnan(x) else f"{x:.10g}" for x in row] for row in table])
+        csv.writer(fh, delimiter=delimiter).writerow(header)  # labels quoted where they need it; numbers never do
+        fh.write("\r\n".join(rows) + "\r\n")
     return path
+
+
+def write_sto_csv(stem: str | Path, series: TimeSeries) -> list[Path]:
+    """``STEM.sto`` (:func:`write_sto`) and ``STEM.csv`` (:func:`write_csv`) of one table, each value
+    formatted once for both files; returns both paths."""
+    stem = Path(stem)
+    table = _with_time(series)
+    rows = _format_rows(table, "\t", "nan")
+    csv_rows = [row.replace("\t", ",") for row in rows]
+    for k in np.flatnonzero(np.isnan(table).any(axis=1)):  # NaN: "nan" in STO, an empty field in CSV
+        csv_rows[k] = ",".join("" if field == "nan" else field for field in rows[k].split("\t"))
+    return [_write_sto(stem.with_name(stem.name + ".sto"), series, None, rows),
+            _write_csv(stem.with_name(stem.name + ".csv"), series, ",", csv_rows)]
 
 
 # -------------------------------------------------------------------------- C3D

@@ -169,9 +169,7 @@ def write_bands(bands: ContactBands, time_s: np.ndarray, stem, *, name: str = "c
     """Per-frame bands as ``STEM.sto`` (its header states the draws, the sampling and the tibial-force
     convention) and ``STEM.csv``: time (s), then the lower and upper percentile of compression, AP and
     ML shear (BW, hkf convention). Returns both paths."""
-    from pathlib import Path
-
-    from .io import TimeSeries, write_csv, write_sto
+    from .io import TimeSeries, write_sto_csv
 
     lo, hi = (f"p{p:g}" for p in bands.percentiles)
     labels, cols = [], []
@@ -185,5 +183,4 @@ def write_bands(bands: ContactBands, time_s: np.ndarray, stem, *, name: str = "c
               "hkf_contact_sampling": "Table 3-2: forces log-normal, CoF and onset normal (hkf.uncertainty)"}
     series = TimeSeries(time_s=time_s, labels=tuple(labels), data=np.column_stack(cols), rate_hz=rate,
                         units=("BW",) * len(labels), in_degrees=False, header=header, name=name, source="hkf")
-    stem = Path(stem)
-    return [write_sto(stem.with_name(stem.name + ".sto"), series), write_csv(stem.with_name(stem.name + ".csv"), series)]
+    return write_sto_csv(stem, series)

@@ -80,6 +80,7 @@ def test_sto_round_trip_and_flag(tmp_path):
     path = io.write_sto(tmp_path / "c.sto", series)
     back = io.read_sto(path)
     assert back.labels == series.labels and back.in_degrees is True and back.name == "c"
+    assert back.units == ("deg", "m") and back.header["hkf_units"] == "s,deg,m"
     assert back.header["nRows"] == "5" and back.header["nColumns"] == "3"
     np.testing.assert_allclose(back.data, series.data)
     np.testing.assert_allclose(back.rate_hz, 20.0)
@@ -92,6 +93,33 @@ def test_sto_round_trip_and_flag(tmp_path):
     for bad in ({"hip centre": "x"}, {"note": "two\nlines"}):
         with pytest.raises(ValueError, match="one key=value line"):
             io.write_sto(tmp_path / "f.sto", dataclasses.replace(series, header=bad))
+
+
+def test_units_line_and_nan_in_sto_and_csv(tmp_path):
+    """hkf_units lists every column's unit (time first) and must match the labels; NaN is ``nan`` in
+    STO and an empty field in CSV; values are written to 10 significant digits either way."""
+    head = "t\nversion=1\ninDegrees=no\n{units}endheader\ntime\tq\tf\n0\t1\t2\n"
+    with pytest.raises(io.LabFileError, match=r"u\.sto: line 4: hkf_units lists 2 units but 3 columns"):
+        io.read_mot(write(tmp_path, "u.sto", head.format(units="hkf_units=s,deg\n")))
+    with pytest.raises(io.LabFileError, match=r"line 4: hkf_units gives time in 'ms'"):
+        io.read_mot(write(tmp_path, "v.sto", head.format(units="hkf_units=ms,deg,N\n")))
+    assert io.read_mot(write(tmp_path, "w.sto", head.format(units="hkf_units=s,,N\n"))).units == ("", "N")
+    assert io.read_mot(write(tmp_path, "x.sto", head.format(units=""))).units == ("", "")
+    data = np.array([[1 / 3, np.nan], [-2.5e-12, 123456789.123]])
+    series = io.TimeSeries(np.array([0.0, 0.1]), ("a", "b"), data, 10.0, ("N", "N·m"), in_degrees=False)
+    sto = io.write_sto(tmp_path / "n.sto", series).read_text(encoding="utf-8").splitlines()
+    assert sto[-2:] == ["0\t0.3333333333\tnan", "0.1\t-2.5e-12\t123456789.1"]
+    lines = io.write_csv(tmp_path / "n.csv", series).read_bytes().decode().split("\r\n")
+    assert lines == ["time [s],a [N],b [N·m]", "0,0.3333333333,", "0.1,-2.5e-12,123456789.1", ""]
+    back = io.read_csv(tmp_path / "n.csv")
+    np.testing.assert_allclose(back.data, data, rtol=5e-10)  # 10 significant digits
+    with pytest.raises(ValueError, match="hkf_units"):
+        io.write_sto(tmp_path / "c.sto", dataclasses.replace(series, units=("N,m", "N")))
+    # write_sto_csv formats each value once for both files, and gives the same bytes as the two writers
+    both = io.write_sto_csv(tmp_path / "both", dataclasses.replace(series, name="n"))
+    assert [p.name for p in both] == ["both.sto", "both.csv"]
+    assert both[0].read_text(encoding="utf-8").splitlines()[1:] == sto[1:]
+    assert both[1].read_bytes() == (tmp_path / "n.csv").read_bytes()
 
 
 def test_mot_errors_name_line_and_column(tmp_path):
