@@ -5,9 +5,10 @@ Usage: python examples/walking_trial.py PATH/TO/opensim_gait2354_subject01 [--ou
 
 Writes a trial TOML next to the outputs (the data folder is only read), runs
 markers → kinematics → inverse dynamics → static optimization → tibial force
-on a model built from the static calibration, and compares knee and hip
-flexion with the peer's OpenSim IK and the stance-phase hip and knee flexion
-moments with its ID. ``--hip osim`` takes the hip centre of the peer's scaled
+on a model built from the static calibration, with OpenSim's coordinate names
+(``--opensim-names``), and compares the written knee and hip flexion with the
+peer's OpenSim IK and the stance-phase hip and knee flexion moments with its
+ID, column by column of the same name. ``--hip osim`` takes the hip centre of the peer's scaled
 model instead of the Harrington regression; ``--no-static-geometry`` shows
 what a model with de Leva's proportions and the donor's hip centre gives.
 """
@@ -20,8 +21,7 @@ import numpy as np
 
 from hkf.cli import main as hkf_main
 from hkf.coordinates import ANKLE_TRANSLATIONS
-from hkf.dynamics import inverse_dynamics
-from hkf.io import read_mot
+from hkf.io import read_mot, read_sto
 from hkf.trial import load_trial
 
 TRIAL = """name = "subject01_walk1"
@@ -66,30 +66,30 @@ def main(argv=None):
            else f'"{args.hip}"')
     geometry = "false" if args.no_static_geometry else "true"
     trial_file.write_text(TRIAL.format(d=data.as_posix(), hip=hip, sigma=args.sigma, geometry=geometry))
-    status = hkf_main(["run", str(trial_file), "-o", str(out)])
+    # --opensim-names: the columns OpenSim's Gait2354 shares carry its names and signs (knee_angle_r = -knee flexion)
+    status = hkf_main(["run", str(trial_file), "-o", str(out), "--opensim-names"])
     trial = load_trial(trial_file)
-    loads = inverse_dynamics(trial.model, trial.kinematics.q, trial.kinematics.v, trial.kinematics.a, trial.plates)
+    ours = read_sto(out / "subject01_walk1_kinematics.sto")
+    loads = read_sto(out / "subject01_walk1_no_contact_joint_loads.sto")
     peer = read_mot(data / "opensim_inverse_dynamics.sto")
-    t = trial.kinematics.time_s
+    t = ours.time_s
     inside = (t >= peer.time_s[0]) & (t <= peer.time_s[-1]) & trial.plates[0].loaded
     ik = read_mot(data / "subject01_walk1_ik.mot")
-    named = trial.kinematics.coordinates(degrees=True)
     window = (t > 0.4 - 1e-6) & (t < 1.6 + 1e-6)
-    knee_diff = named["knee_flexion"][window] + np.interp(t[window], ik.time_s, ik.column("knee_angle_r"))
-    hip_ours, hip_ik = named["hip_flexion"][window], np.interp(t[window], ik.time_s, ik.column("hip_flexion_r"))
+    knee_diff = ours.column("knee_angle_r")[window] - np.interp(t[window], ik.time_s, ik.column("knee_angle_r"))
+    hip_ours, hip_ik = ours.column("hip_flexion_r")[window], np.interp(t[window], ik.time_s, ik.column("hip_flexion_r"))
     print(f"angles vs OpenSim IK, 0.4-1.6 s ({trial.kinematics.methods['hip_centre']}):")
-    print(f"  knee flexion: RMS {np.sqrt(np.mean(knee_diff ** 2)):.1f}°, mean offset {knee_diff.mean():+.1f}°")
-    print(f"  hip flexion: R² {np.corrcoef(hip_ours, hip_ik)[0, 1] ** 2:.3f}, "
+    print(f"  knee_angle_r: RMS {np.sqrt(np.mean(knee_diff ** 2)):.1f}°, mean offset {knee_diff.mean():+.1f}°")
+    print(f"  hip_flexion_r: R² {np.corrcoef(hip_ours, hip_ik)[0, 1] ** 2:.3f}, "
           f"mean offset {np.mean(hip_ours - hip_ik):+.1f}° (pelvis frames differ)")
-    ankle_t = np.column_stack([named[n] for n in ANKLE_TRANSLATIONS])
+    ankle_t = np.column_stack([ours.column(n) for n in ANKLE_TRANSLATIONS])
     print(f"  ankle translations (the chain's miss of the measured foot): up to {1e3 * np.abs(ankle_t).max():.0f} mm")
-    print("stance moments vs OpenSim ID:")
-    for ours, theirs, sign in (("hip_flexion", "hip_flexion_r_moment", 1),
-                               ("knee_flexion", "knee_angle_r_moment", -1)):  # knee_angle_r: + in extension
-        x = sign * loads.coordinate(ours)[inside] / 72.6
-        y = np.interp(t[inside], peer.time_s, peer.column(theirs)) / 72.6
+    print("stance moments vs OpenSim ID (internal, N·m/kg):")
+    for column in ("hip_flexion_r_moment", "knee_angle_r_moment"):
+        x = loads.column(column)[inside] / 72.6
+        y = np.interp(t[inside], peer.time_s, peer.column(column)) / 72.6
         r2 = 1 - np.sum((x - y) ** 2) / np.sum((y - y.mean()) ** 2)
-        print(f"  {ours}: R² {r2:.2f}, RMS {np.sqrt(np.mean((x - y) ** 2)):.2f} N·m/kg")
+        print(f"  {column}: R² {r2:.2f}, RMS {np.sqrt(np.mean((x - y) ** 2)):.2f} N·m/kg")
     return status
 
 

@@ -90,7 +90,8 @@ def cmd_demo(args) -> int:
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
         draws = {} if args.contact_uncertainty is None else {"contact_uncertainty": args.contact_uncertainty}
         with _steps(6) as progress:  # one step per posture
-            run_demo(tmp, sex=args.sex, rate_hz=args.rate, progress=progress, **draws, plots=not args.no_plots)
+            run_demo(tmp, sex=args.sex, rate_hz=args.rate, progress=progress, **draws, plots=not args.no_plots,
+                     opensim_names=args.opensim_names)
     print()
     print((out / "summary.md").read_text(encoding="utf-8"))
     print(f"outputs in {out} ({time.perf_counter() - start:.1f} s)")
@@ -133,33 +134,21 @@ def _trial_and_contact(args):
     return trial, trial_contact_pairs(trial, ascent), phases
 
 
-def _provenance(kin) -> dict:
-    """STO header entries ``hkf_<key>=...`` saying how the kinematics were made."""
-    return {f"hkf_{key}": value for key, value in kin.methods.items()}
-
-
 def cmd_id(args) -> int:
     from .dynamics import inverse_dynamics
-    from .io import write_csv, write_sto
     from .outputs import check_target, output_folder
+    from .study import motion_tables, write_tables
 
     out = check_target(args.output, overwrite=args.overwrite)  # refuse before the work, not after
     trial, pairs, _ = _trial_and_contact(args)
     kin = trial.kinematics
-    tables = []
-    for condition, wrenches in (("no_contact", trial.plates), ("contact", trial.plates + pairs)):
-        if condition == "contact" and not pairs:
-            continue
-        loads = inverse_dynamics(trial.model, kin.q, kin.v, kin.a, wrenches)
-        tables.append((condition, loads.to_table(kin.time_s, kin.rate_hz, name=f"{trial.name}_{condition}_id",
-                                                 header=_provenance(kin))))
+    runs = {"no_contact": trial.plates, **({"contact": trial.plates + pairs} if pairs else {})}
+    loads = {condition: inverse_dynamics(trial.model, kin.q, kin.v, kin.a, wrenches) for condition, wrenches in runs.items()}
+    tables = motion_tables(trial.name, kin, loads, methods=kin.methods)
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
-        for condition, series in tables:
-            for writer, ext in ((write_sto, "sto"), (write_csv, "csv")):
-                writer(tmp / f"{trial.name}_{condition}_id.{ext}", series)
-    for condition, _ in tables:
-        for ext in ("sto", "csv"):
-            print(f"wrote {out / f'{trial.name}_{condition}_id.{ext}'}")
+        paths = write_tables(tables, tmp, opensim_names=args.opensim_names)
+    for path in paths:
+        print(f"wrote {out / path.relative_to(tmp)}")
     return 0
 
 
@@ -195,7 +184,8 @@ def cmd_run(args) -> int:
                                     n_samples=args.contact_uncertainty, geometry=result.geometry,
                                     specific_tension_n_per_cm2=sigma)
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
-        paths = write_trial(result, tmp) + [write_summary(rows, tmp / f"{trial.name}_summary.csv")]
+        paths = write_trial(result, tmp, plots=not args.no_plots, opensim_names=args.opensim_names)
+        paths.append(write_summary(rows, tmp / f"{trial.name}_summary.csv"))
         if bands is not None:
             from .uncertainty import write_bands
 
@@ -231,7 +221,8 @@ def cmd_batch(args) -> int:
             bar.update()
 
         result = run_study(study, args.output, workers=args.workers, scheduler=args.scheduler or None,
-                           resume=not args.no_resume, plots=args.plots, progress=progress)
+                           resume=not args.no_resume, plots=args.plots, opensim_names=args.opensim_names,
+                           progress=progress)
     counts = {s: sum(o.status == s for o in result.outcomes) for s in ("done", "skipped", "failed")}
     print(f"  {counts['done']} done, {counts['skipped']} skipped (finished before), {counts['failed']} failed")
     for o in result.failed:
@@ -270,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
     overwrite = "replace the output folder even if it is not an earlier hkf output (its files are deleted)"
+    opensim_names = ("name the columns of the coordinates OpenSim's Gait2354-family models share as OpenSim "
+                     "does, with its signs (knee_angle_r = -knee_flexion, knee_angle_r_moment, ...); other "
+                     "columns keep hkf's names; the headers say hkf_coordinate_names=opensim")
 
     p = sub.add_parser("urdf", help="write a subject-scaled URDF and its muscle sidecar")
     p.add_argument("--sex", choices=None, help="male or female")
@@ -287,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("trial", help="trial file (TOML; every key in docs/trial_files.md)")
     p.add_argument("-o", "--output", required=True, help="output folder (replaced as a whole)")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
+    p.add_argument("--opensim-names", action="store_true", help=opensim_names)
     p.set_defaults(func=cmd_id)
 
     p = sub.add_parser("run", help="a lab trial through ID, static optimization and tibial force, both contact conditions")
@@ -296,6 +291,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--contact-uncertainty", type=int, default=0, metavar="N",
                    help="for normative contact: N draws of its Table 3-2 inputs give 5th-95th percentile "
                         "tibial-force bands (NAME_contact_bands.sto/.csv and the printout; default 0: none)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plot")
+    p.add_argument("--opensim-names", action="store_true", help=opensim_names)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("demo", help="six synthetic postures of a generic subject, with and without contact")
@@ -308,6 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "tibial-force bands in the summary and NAME_contact_bands.sto/.csv (default "
                         "hkf.demo.DEMO_CONTACT_DRAWS; 0: none)")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
+    p.add_argument("--opensim-names", action="store_true", help=opensim_names)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("batch", help="a study (subjects x trials) in parallel into one cohort table",
@@ -322,6 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://HOST:8786): run on that cluster")
     p.add_argument("--no-resume", action="store_true", help="rerun jobs that finished in an earlier run")
     p.add_argument("--plots", action="store_true", help="also write each trial's PNG plot")
+    p.add_argument("--opensim-names", action="store_true", help=opensim_names)
     p.set_defaults(func=cmd_batch)
     p = sub.add_parser("view", help="one self-contained HTML page that animates a trial (opens with no server)")
     p.add_argument("source", help="output folder of hkf run or hkf demo, or a trial file TRIAL.toml (motion only)")

@@ -50,7 +50,7 @@ import time
 import tomllib
 import traceback
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -86,7 +86,9 @@ class Job:
     """One subject × movement of a study (picklable: workers rebuild the model from it).
 
     ``kind`` is "synthetic" (``movement`` a posture code, the subject ``sex`` or ``subject_file``)
-    or "trial" (``trial_file`` a lab trial file, which names its own subject).
+    or "trial" (``trial_file`` a lab trial file, which names its own subject). ``opensim_names``:
+    the job's tables carry OpenSim's coordinate names and signs (:func:`hkf.study.write_tables`);
+    a rerun with the other naming is not the same job, so it is not skipped.
     """
 
     subject: str
@@ -98,6 +100,7 @@ class Job:
     trial_file: str = ""
     rate_hz: float = 50.0
     specific_tension_n_per_cm2: float = 30.0
+    opensim_names: bool = False
 
     @property
     def folder(self) -> str:
@@ -296,7 +299,7 @@ def run_job(job: Job, out_dir: str, plots: bool = False, resume: bool = True) ->
         summaries = summarise(result)
         folder.parent.mkdir(parents=True, exist_ok=True)
         with output_folder(folder, overwrite=True, command=f"hkf batch job {job.folder}") as tmp:
-            write_trial(result, tmp, plots=plots)
+            write_trial(result, tmp, plots=plots, opensim_names=job.opensim_names)
             write_summary(summaries, tmp / f"{job.trial}_summary.csv")
             _write_tidy(tmp / TIDY_FILE, tidy_rows(job, result))
             (tmp / JOB_FILE).write_text(json.dumps(asdict(job), indent=1), encoding="utf-8")
@@ -362,7 +365,7 @@ def _run_dask(jobs, out_dir, scheduler, plots, resume, progress):
 
 
 def run_study(study: Study | str | Path, out_dir: str | Path, *, workers: int | None = None, scheduler=None,
-              resume: bool = True, plots: bool = False, progress=None) -> CohortResult:
+              resume: bool = True, plots: bool = False, opensim_names: bool = False, progress=None) -> CohortResult:
     """Run every job of a study and write the cohort table and summary into ``out_dir``.
 
     Parameters
@@ -373,12 +376,14 @@ def run_study(study: Study | str | Path, out_dir: str | Path, *, workers: int | 
         ``scheduler`` (empty: run locally, no Dask needed).
     resume : skip jobs whose folder holds a complete output of the same job.
     plots : write each trial's PNG too (off by default: the cohort plot is written once).
+    opensim_names : each trial's tables with OpenSim's coordinate names and signs (:attr:`Job.opensim_names`).
     progress : ``progress(outcome)`` after each job (the CLI updates its progress bar).
 
     Failed jobs are reported in ``CohortResult.failed`` (and logged), never raised; the cohort
     table holds the jobs that finished (now or in an earlier run).
     """
     study = study if isinstance(study, Study) else read_study(study)
+    study = replace(study, jobs=tuple(replace(job, opensim_names=opensim_names) for job in study.jobs))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     scheduler = scheduler if scheduler is not None else (study.scheduler or None)

@@ -49,7 +49,7 @@ class PostureComparison:
 
 def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, postures=POSTURES, progress=None,
              plots: bool = True, balanced=DEFAULT_BALANCED, contact_uncertainty: int = DEMO_CONTACT_DRAWS,
-             seed: int = 0) -> list[PostureComparison]:
+             seed: int = 0, opensim_names: bool = False) -> list[PostureComparison]:
     """Run the six-posture study and write its outputs to ``out_dir``.
 
     ``progress(message)`` is called before each posture (the CLI prints it);
@@ -57,6 +57,8 @@ def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, p
     (:func:`~hkf.muscle_forces.static_optimization`); ``contact_uncertainty`` draws of the
     normative contact (:func:`hkf.uncertainty.contact_uncertainty`, 0 for none) give each posture's
     5th–95th percentile tibial-force band, per frame (``NAME_contact_bands.sto`` / ``.csv``) and in the summary.
+    Each posture's tables are those of :func:`hkf.study.write_trial` (``opensim_names``: OpenSim's
+    coordinate names and signs, :func:`hkf.study.write_tables`).
     """
     out = Path(out_dir)
     model = build_model(sex=sex)
@@ -69,7 +71,7 @@ def run_demo(out_dir: str | Path, *, sex: str = "male", rate_hz: float = 50.0, p
         mv = synthetic_movement(model, posture, rate_hz=rate_hz)
         result = analyse_trial(model, mv, name=mv.name, wrenches=mv.wrenches_without_contact, contact_pairs=mv.contact_pairs,
                                posture=posture, phases=mv.phases, synthetic=True, balanced=balanced)
-        write_trial(result, out, plots=plots)
+        write_trial(result, out, plots=plots, opensim_names=opensim_names)
         no, yes = summarise(result)
         bands = None
         if contact_uncertainty:

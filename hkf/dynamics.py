@@ -536,24 +536,41 @@ class InverseDynamicsResult:
         )
 
     def to_table(self, time_s: np.ndarray, rate_hz: float, *, name: str = "", header: dict | None = None) -> TimeSeries:
-        """The loads as a table (:func:`hkf.io.write_sto`, :func:`~hkf.io.write_csv`), SI, one row per frame.
+        """The loads as a table (:func:`hkf.io.write_sto`, :func:`~hkf.io.write_csv`), one row per frame.
 
-        Per joint group (hip, knee, ankle, pelvis): ``<coordinate>_generalized``
-        for each of its coordinates, then ``<group>_force_<x|y|z>_<frame>`` and
-        ``<group>_moment_<x|y|z>_<frame>`` in the group's body frame (N, N·m).
+        Per joint group (hip, knee, ankle, then the pelvis residual), for each of its coordinates the
+        generalized force, ``<coordinate>_moment`` (N·m) for a rotation or ``<coordinate>_force`` (N)
+        for a translation (OpenSim's inverse-dynamics naming), and the same normalised,
+        ``<coordinate>_moment_bwht`` (%BW·HT) or ``<coordinate>_force_bw`` (%BW); then the net joint
+        force and moment, ``<group>_force_<x|y|z>_<frame>`` (N) and ``<group>_moment_<x|y|z>_<frame>``
+        (N·m), in the group's body frame (x anterior, y proximal, z right) at its joint centre. Signs
+        are hkf's (positive along the coordinate); the header's ``hkf_loads`` says whether the loads are
+        internal (the default: what muscles and joint structures supply) or external (−internal).
         """
-        labels, cols = [], []
+        pct = self.percent()
+        labels, cols, units = [], [], []
         for group in ("hip", "knee", "ankle", "pelvis"):
-            j = getattr(self, group)
+            j, jp = getattr(self, group), getattr(pct, group)
             for k, c in enumerate(j.coordinates):
-                labels.append(f"{c}_generalized")
-                cols.append(j.generalized[:, k])
-            for quantity, vec in (("force", j.force), ("moment", j.moment)):
+                linear = c in _LINEAR_DOFS
+                labels += [generalized_force_label(c), generalized_force_label(c) + ("_bw" if linear else "_bwht")]
+                cols += [j.generalized[:, k], jp.generalized_pct[:, k]]
+                units += ["N", "%BW"] if linear else ["N·m", "%BW·HT"]
+            for quantity, vec, unit in (("force", j.force, "N"), ("moment", j.moment, "N·m")):
                 for a, axis in enumerate("xyz"):
                     labels.append(f"{group}_{quantity}_{axis}_{j.frame}")
                     cols.append(vec[:, a])
-        return TimeSeries(time_s, tuple(labels), np.column_stack(cols), rate_hz, ("",) * len(labels),
-                          in_degrees=False, header=dict(header or {}), name=name)
+                    units.append(unit)
+        loads = ("external (the thesis' convention: −internal)" if self.external else
+                 "internal (what muscles and joint structures supply; external = −internal)")
+        return TimeSeries(time_s, tuple(labels), np.column_stack(cols), rate_hz, tuple(units), in_degrees=False,
+                          header={"hkf_loads": loads, **(header or {})}, name=name)
+
+
+def generalized_force_label(coordinate: str) -> str:
+    """Column label of the generalized force along a coordinate: ``<coordinate>_moment`` (N·m) for a
+    rotation, ``<coordinate>_force`` (N) for a translation, as OpenSim's inverse dynamics names them."""
+    return f"{coordinate}_force" if coordinate in _LINEAR_DOFS else f"{coordinate}_moment"
 
 
 @dataclass(frozen=True)

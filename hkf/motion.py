@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .coordinates import NQ, NV
+from .coordinates import COORDINATES, NQ, NV, PELVIS_Q_LABELS, Q_INDEX, TRANSLATIONAL_COORDINATES
+from .io import TimeSeries
 
 __all__ = ["Motion"]
 
@@ -51,3 +52,30 @@ class Motion:
     @property
     def n_frames(self) -> int:
         return len(self.time_s)
+
+    def coordinates(self, degrees: bool = True) -> dict[str, np.ndarray]:
+        """The 13 joint coordinates by name (F,): rotations in degrees (or rad), translations in m."""
+        scale = 180.0 / np.pi if degrees else 1.0
+        return {n: self.q[:, Q_INDEX[n]] * (1.0 if n in TRANSLATIONAL_COORDINATES else scale) for n in COORDINATES}
+
+    def to_series(self, *, name: str = "hkf_coordinates", header: dict | None = None) -> TimeSeries:
+        """The motion as a table (:func:`hkf.io.write_sto`): the pelvis pose, then the joint coordinates.
+
+        Columns: ``pelvis_tx/ty/tz`` (mid-ASIS in the lab frame, Y up, m) and ``pelvis_qx/qy/qz/qw``
+        (the pelvis orientation quaternion in the lab, unit "1"), then :data:`~hkf.coordinates.COORDINATES`:
+        rotations in deg (``in_degrees``), translations in m, hkf's names and signs (docs/contract.md §2).
+        """
+        named = self.coordinates(degrees=True)
+        n_position = 3
+        return TimeSeries(
+            time_s=self.time_s,
+            labels=PELVIS_Q_LABELS + COORDINATES,
+            data=np.column_stack([self.q[:, :len(PELVIS_Q_LABELS)]] + [named[n] for n in COORDINATES]),
+            rate_hz=self.rate_hz,
+            units=("m",) * n_position + ("1",) * (len(PELVIS_Q_LABELS) - n_position)
+            + tuple("m" if n in TRANSLATIONAL_COORDINATES else "deg" for n in COORDINATES),
+            in_degrees=True,
+            header=dict(header or {}),
+            name=name,
+            source=self.source,
+        )

@@ -59,6 +59,7 @@ from scipy.spatial.transform import Rotation
 
 from .frames import cardan_zxy
 from .coordinates import ANKLE_TRANSLATIONS, BODY_LINKS, COORDINATES, JOINT_ROTATIONS, JOINTS, KNEE_ANTERIOR_PER_RAD
+from .io import TimeSeries
 from .model import HkfModel
 
 OPENSIM_PELVIS_COORDINATES = ("pelvis_tilt", "pelvis_list", "pelvis_rotation", "pelvis_tx", "pelvis_ty", "pelvis_tz")
@@ -98,26 +99,51 @@ OPENSIM_COORDINATE_NAMES = {
 }
 
 
-def opensim_labels(labels) -> tuple[list, np.ndarray]:
+def opensim_labels(labels, *, inverse: bool = False) -> tuple[list, np.ndarray]:
     """OpenSim's names and signs for table columns named after hkf coordinates.
 
     A label that is an hkf coordinate of :data:`OPENSIM_COORDINATE_NAMES`, or starts with one and
-    ``_`` (``knee_flexion_generalized``), gets OpenSim's name in its place (``knee_angle_r``,
-    ``knee_angle_r_generalized``) and that coordinate's sign: multiply the column by it, since a
-    coordinate and its generalized force change sign together. Other labels are kept, sign +1.
+    ``_`` (``knee_flexion_moment``), gets OpenSim's name in its place (``knee_angle_r``,
+    ``knee_angle_r_moment``) and that coordinate's sign: multiply the column by it, since a
+    coordinate, its generalized force and a reserve along it change sign together. Other labels
+    are kept, sign +1. ``inverse=True`` maps OpenSim's names back to hkf's (same signs).
     Returns the new labels and the (columns,) signs.
     """
+    pairs = [(osim, name, sign) if inverse else (name, osim, sign)
+             for name, (osim, sign) in OPENSIM_COORDINATE_NAMES.items()]
     out, signs = [], []
     for label in labels:
-        for name, (osim_name, sign) in OPENSIM_COORDINATE_NAMES.items():
+        for name, new, sign in pairs:
             if label == name or label.startswith(name + "_"):
-                out.append(osim_name + label[len(name):])
+                out.append(new + label[len(name):])
                 signs.append(sign)
                 break
         else:
             out.append(label)
             signs.append(1)
     return out, np.array(signs, dtype=float)
+
+
+#: Output-table header key saying whose coordinate names and signs the columns carry: "hkf" or "opensim".
+COORDINATE_NAMES_KEY = "hkf_coordinate_names"
+
+
+def with_opensim_names(series: TimeSeries) -> TimeSeries:
+    """An output table with OpenSim's names (``hkf run/id/demo --opensim-names``).
+
+    Columns of the coordinates OpenSim's Gait2354-family models share get their names and signs
+    (:func:`opensim_labels`: ``knee_angle_r`` = −``knee_flexion``, ``knee_angle_r_moment``, ...);
+    every other label is made a valid OpenSim component name (:func:`osim_muscle_name`), which
+    leaves hkf's own labels as they are and gives the muscle elements the names of the exported
+    ``.osim`` (``Adductor_Brevis_proximal_1``). The header says ``hkf_coordinate_names=opensim``.
+    """
+    labels, signs = opensim_labels(series.labels)
+    labels = [label if label != old else osim_muscle_name(label) for label, old in zip(labels, series.labels)]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"{series.name}: OpenSim names would repeat a column label")
+    return TimeSeries(series.time_s, tuple(labels), series.data * signs, series.rate_hz, series.units,
+                      series.in_degrees, {**series.header, COORDINATE_NAMES_KEY: "opensim"}, series.name,
+                      series.source)
 
 
 def osim_muscle_name(element_name: str) -> str:

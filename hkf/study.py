@@ -4,7 +4,9 @@
 contact force for both conditions — the external wrenches alone ("no_contact")
 and with the thigh–calf / heel–gluteal pairs added ("contact") — so that the
 effect of contact is explicit (docs/contract.md §0). :func:`summarise` gives the Table 6-1
-and 6-2 style numbers; :func:`write_trial` writes CSV/STO tables and plots.
+and 6-2 style numbers; :func:`trial_tables` makes the output tables (kinematics, and per condition
+joint loads, muscle forces and tibial force) and :func:`write_trial` writes them as STO and CSV,
+with a plot.
 :func:`compare_balanced_sets` runs a trial once per set of muscle-balanced
 coordinates (:data:`hkf.muscle_forces.BALANCED_SETS`) and
 :func:`format_balanced_sets` prints the comparison.
@@ -14,20 +16,20 @@ from __future__ import annotations
 
 import csv
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from .coordinates import TRANSLATIONAL_COORDINATES
 from .dynamics import InverseDynamicsResult, inverse_dynamics
-from .io import TimeSeries, write_csv, write_sto
+from .io import TimeSeries, write_sto_csv
 from .model import HkfModel
 from .modeldata import number, read_table
 from .movements import Phases
 from .muscle_forces import MuscleForces, static_optimization
 from .motion import Motion
 from .muscles import Geometry, muscle_geometry
+from .opensim_export import COORDINATE_NAMES_KEY, with_opensim_names
 from .optimization import ReserveReport
 from .tibial import SHEAR_CONVENTION, TibialContactForce, tibial_contact_force
 
@@ -318,96 +320,163 @@ def thesis_table_6_1() -> dict:
             for r in read_table("thesis_table_6_1.csv")}
 
 
-def _series(result: TrialResult, c: ConditionResult) -> TimeSeries:
-    model = result.model
-    pct = c.loads.percent()
-    cols, labels, units = [], [], []
-    for name, value in model.coordinates_from_q(result.motion.q, degrees=True).items():
-        cols.append(value)
-        labels.append(name)
-        units.append("m" if name in TRANSLATIONAL_COORDINATES else "deg")
-    for group in ("hip", "knee", "ankle"):
-        j = getattr(c.loads, group)
-        jp = getattr(pct, group)
-        for k, coord in enumerate(j.coordinates):
-            cols += [j.generalized[:, k], jp.generalized_pct[:, k]]
-            rot = coord not in TRANSLATIONAL_COORDINATES
-            labels += [f"{coord}_moment" if rot else f"{coord}_force", f"{coord}_{'moment_bwht' if rot else 'force_bw'}"]
-            units += ["N·m" if rot else "N", "%BW·HT" if rot else "%BW"]
-    t = c.tibial
-    for label, value, unit in (("tibial_compression", t.compression_n, "N"), ("tibial_ap_shear", t.ap_shear_n, "N"),
-                               ("tibial_ml_shear", t.ml_shear_n, "N"), ("tibial_compression_bw", t.compression_bw, "BW"),
-                               ("tibial_ap_shear_bw", t.ap_shear_bw, "BW"), ("tibial_ml_shear_bw", t.ml_shear_bw, "BW")):
-        cols.append(value)
-        labels.append(label)
-        units.append(unit)
-    pm = c.muscles.percent_max_by_muscle()
-    for k, muscle in enumerate(c.muscles.muscle_names):
-        cols.append(pm[:, k])
-        labels.append(muscle.lower().replace(" ", "_") + "_pct_max")
-        units.append("%")
-    r = c.muscles.solution.reserves_nm
-    for k, coord in enumerate(c.muscles.balanced):
-        cols.append(r[:, k])
-        labels.append(f"reserve_{coord}")
-        units.append("N·m")
-    cols.append(c.muscles.solution.feasible.astype(float))
-    labels.append("feasible")
-    units.append("1")
-    time_s = result.motion.time_s
-    rate = 1.0 / float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
-    header = {f"hkf_{key}": value for key, value in result.methods.items()}
-    header["hkf_specific_tension_n_per_cm2"] = f"{c.muscles.specific_tension_n_per_cm2:g}"
-    header["hkf_balanced"] = ",".join(c.muscles.balanced)
-    header["hkf_tibial_force_convention"] = SHEAR_CONVENTION
-    return TimeSeries(time_s=time_s, labels=tuple(labels), data=np.column_stack(cols), rate_hz=rate,
-                      units=tuple(units), in_degrees=True, header=header, name=f"{result.name}_{c.condition}",
-                      source="hkf (SYNTHETIC input)" if result.synthetic else "hkf")
+#: Kinds of output table of a trial and condition: file ``NAME_CONDITION_KIND.sto`` / ``.csv``
+#: (:func:`trial_tables`) ...
+TABLE_KINDS = ("joint_loads", "muscle_forces", "tibial_force")
+#: ... and the motion, ``NAME_KINEMATICS``, shared by the conditions.
+KINEMATICS = "kinematics"
+#: Points per curve in :func:`plot_trial` (longer trials are decimated).
+PLOT_POINTS = 400
 
 
-def write_trial(result: TrialResult, out_dir: str | Path, plots: bool = True) -> list[Path]:
-    """Write ``NAME_CONDITION.csv`` and ``.sto`` per condition and PNG plots; returns the paths."""
+def trial_tables(result: TrialResult) -> dict[str, TimeSeries]:
+    """The output tables of a trial, by file stem, with hkf's names and signs (docs/contract.md §1–2).
+
+    * ``NAME_kinematics``: the motion (:meth:`Motion.to_series <hkf.motion.Motion.to_series>`):
+      pelvis pose (m, quaternion), then the 13 coordinates, rotations in deg, translations in m.
+    * ``NAME_CONDITION_joint_loads``, per condition: generalized forces (N·m, N) and the same in
+      %BW·HT and %BW, then the net joint forces (N) and moments (N·m) in the distal body frames
+      (:meth:`~hkf.dynamics.InverseDynamicsResult.to_table`; internal loads).
+    * ``NAME_CONDITION_muscle_forces``: the tension of each of the 161 elements, N, columns named
+      after the elements; ``<coordinate>_reserve``, the reserve actuator's generalized force on each
+      balanced coordinate, N·m (positive along the coordinate); ``feasible``, 1 in a frame where no
+      reserve counts (|reserve| > the header's ``hkf_reserve_threshold_nm`` and
+      > ``hkf_reserve_fraction`` × |τ|), else 0. Moment arms × element forces + reserve = the
+      ``<coordinate>_moment`` of the joint-loads table, on every balanced coordinate (docs/contract.md §9).
+    * ``NAME_CONDITION_tibial_force``: compression, AP and ML shear of the femur-on-tibia force in
+      the tibia frame, N and BW, signs in the header (``hkf_tibial_force_convention``).
+
+    Every table's ``units`` hold its columns' units (:func:`hkf.io.write_sto` writes them into
+    the header); headers carry how the motion was made (``hkf_<method>``) and, for synthetic
+    input, ``hkf_input``. Per-muscle % of maximal force is not a table: it is
+    ``MuscleForces.percent_max_by_muscle()``, or the element forces over σ·PCSA.
+    """
+    motion = result.motion
+    first = motion_tables(result.name, motion, {c: r.loads for c, r in result.conditions.items()},
+                          methods=result.methods, synthetic=result.synthetic)
+    tables = {f"{result.name}_{KINEMATICS}": first[f"{result.name}_{KINEMATICS}"]}
+    for c in result.conditions.values():  # file order: condition by condition
+        stem = f"{result.name}_{c.condition}"
+        tables[f"{stem}_{TABLE_KINDS[0]}"] = first[f"{stem}_{TABLE_KINDS[0]}"]
+        head = _table_header(result.methods, result.synthetic, c.condition)
+        m, sol = c.muscles, c.muscles.solution
+        tables[f"{stem}_{TABLE_KINDS[1]}"] = TimeSeries(
+            time_s=motion.time_s,
+            labels=tuple(m.element_names) + tuple(f"{coord}_reserve" for coord in m.balanced) + ("feasible",),
+            data=np.column_stack([sol.forces_n, sol.reserves_nm, sol.feasible.astype(float)]),
+            rate_hz=motion.rate_hz,
+            units=("N",) * len(m.element_names) + ("N·m",) * len(m.balanced) + ("1",),
+            in_degrees=False,
+            header={**head, "hkf_specific_tension_n_per_cm2": f"{m.specific_tension_n_per_cm2:g}",
+                    "hkf_balanced": ",".join(m.balanced), "hkf_reserve_threshold_nm": f"{sol.reserve_threshold_nm:g}",
+                    "hkf_reserve_fraction": f"{sol.reserve_fraction:g}"},
+            name=f"{stem}_{TABLE_KINDS[1]}",
+        )
+        t = c.tibial
+        tables[f"{stem}_{TABLE_KINDS[2]}"] = TimeSeries(
+            time_s=motion.time_s,
+            labels=("tibial_compression", "tibial_ap_shear", "tibial_ml_shear",
+                    "tibial_compression_bw", "tibial_ap_shear_bw", "tibial_ml_shear_bw"),
+            data=np.column_stack([t.compression_n, t.ap_shear_n, t.ml_shear_n,
+                                  t.compression_bw, t.ap_shear_bw, t.ml_shear_bw]),
+            rate_hz=motion.rate_hz,
+            units=("N",) * 3 + ("BW",) * 3,
+            in_degrees=False,
+            header={**head, "hkf_tibial_force_convention": SHEAR_CONVENTION},
+            name=f"{stem}_{TABLE_KINDS[2]}",
+        )
+    return tables
+
+
+def motion_tables(name: str, motion: Motion, loads: dict, *, methods: dict | None = None,
+                  synthetic: bool = False) -> dict[str, TimeSeries]:
+    """``NAME_kinematics`` and, per condition of ``loads`` (condition → internal
+    :class:`~hkf.dynamics.InverseDynamicsResult`), ``NAME_CONDITION_joint_loads``: the tables
+    ``hkf id`` writes, and the first of :func:`trial_tables`. ``methods`` (how the motion was made)
+    go into every header as ``hkf_<key>``; ``synthetic`` adds ``hkf_input``."""
+    methods = dict(methods or {})
+    tables = {f"{name}_{KINEMATICS}": motion.to_series(name=f"{name}_{KINEMATICS}",
+                                                       header=_table_header(methods, synthetic))}
+    for condition, result in loads.items():
+        stem = f"{name}_{condition}_{TABLE_KINDS[0]}"
+        tables[stem] = result.to_table(motion.time_s, motion.rate_hz, name=stem,
+                                       header=_table_header(methods, synthetic, condition))
+    return tables
+
+
+def _table_header(methods: dict, synthetic: bool, condition: str | None = None) -> dict:
+    header = {f"hkf_{key}": value for key, value in methods.items()}
+    if synthetic:
+        header["hkf_input"] = "SYNTHETIC movement (hkf.movements), not a measurement"
+    if condition is not None:
+        header["hkf_condition"] = condition
+    return header
+
+
+def write_tables(tables: dict, out_dir: str | Path, *, opensim_names: bool = False) -> list[Path]:
+    """Write each table (stem → :class:`~hkf.io.TimeSeries`) as ``STEM.sto`` and ``STEM.csv``.
+
+    ``opensim_names``: OpenSim's coordinate names and signs where OpenSim's Gait2354-family models
+    share the coordinate, and OpenSim-valid labels elsewhere
+    (:func:`hkf.opensim_export.with_opensim_names`); every header says which
+    (``hkf_coordinate_names=hkf`` or ``opensim``). Returns the paths.
+    """
+    out = Path(out_dir)
+    paths = []
+    for stem, series in tables.items():
+        series = with_opensim_names(series) if opensim_names else replace(
+            series, header={**series.header, COORDINATE_NAMES_KEY: "hkf"})
+        paths += write_sto_csv(out / stem, series)
+    return paths
+
+
+def write_trial(result: TrialResult, out_dir: str | Path, plots: bool = True, opensim_names: bool = False) -> list[Path]:
+    """Write the tables of :func:`trial_tables` (STO and CSV, :func:`write_tables`) and, with ``plots``,
+    the PNG of :func:`plot_trial`; returns the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for c in result.conditions.values():
-        series = _series(result, c)
-        paths.append(write_csv(out / f"{result.name}_{c.condition}.csv", series))
-        paths.append(write_sto(out / f"{result.name}_{c.condition}.sto", series))
+    paths = write_tables(trial_tables(result), out, opensim_names=opensim_names)
     if plots:
         paths.append(plot_trial(result, out / f"{result.name}.png"))
     return paths
 
 
 def plot_trial(result: TrialResult, path: str | Path) -> Path:
-    """Knee flexion moment, tibial forces and muscle % max, with and without contact."""
+    """Knee flexion moment, tibial forces and muscle % max, with and without contact (PNG, Agg).
+
+    Curves longer than :data:`PLOT_POINTS` show every k-th frame; the layout is fixed (no
+    constrained layout), so one figure is drawn once.
+    """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11, 7.5), layout="constrained")
-    ax = fig.subplots(2, 3).ravel()
-    t = result.motion.time_s
+    fig = Figure(figsize=(11, 7.5))
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.07, top=0.91, wspace=0.3, hspace=0.2)
+    ax = fig.subplots(2, 3, sharex=True).ravel()  # one time axis: tick labels on the bottom row only
+    k = slice(None, None, max(1, -(-result.motion.n_frames // PLOT_POINTS)))
+    t = result.motion.time_s[k]
     style = {"no_contact": dict(color="k", ls="--", label="no contact"), "contact": dict(color="C1", label="contact")}
     for c in result.conditions.values():
         kw = style[c.condition]
-        knee = -c.loads.percent().knee.generalized_pct[:, 0]
-        ax[0].plot(t, knee, **kw)
-        for k, (attr, title) in enumerate((("compression_bw", "tibial compression"), ("ap_shear_bw", "AP shear (+ anterior)"),
-                                           ("ml_shear_bw", "ML shear (+ lateral)"))):
-            ax[1 + k].plot(t, getattr(c.tibial, attr), **kw)
-            ax[1 + k].set(title=title, xlabel="time (s)", ylabel="BW")
-        pm = c.muscles.percent_max_by_muscle()
+        ax[0].plot(t, -c.loads.percent().knee.generalized_pct[k, 0], **kw)
+        for j, attr in enumerate(("compression_bw", "ap_shear_bw", "ml_shear_bw")):
+            ax[1 + j].plot(t, getattr(c.tibial, attr)[k], **kw)
+        pm = c.muscles.percent_max_by_muscle()[k]
         names = c.muscles.muscle_names
         for muscle, colour in (("Vastus Lateralis", "C0"), ("Rectus Femoris", "C2"), ("Biceps Femoris", "C3"),
                                ("Gastrocnemius Medialis", "C4")):
-            ax[4].plot(t, pm[:, names.index(muscle)], color=colour, ls=kw["ls"] if "ls" in kw else "-",
+            ax[4].plot(t, pm[:, names.index(muscle)], color=colour, ls=kw.get("ls", "-"),
                        label=f"{muscle} ({kw['label']})")
-    ax[0].set(title="external knee flexion moment", xlabel="time (s)", ylabel="%BW·HT")
-    ax[4].set(title="muscle force (% of max)", xlabel="time (s)", ylabel="%")
+    ax[5].plot(t, np.degrees(result.motion.q[k, result.model.q_index["knee_flexion"]]), "k")
+    for j, (a, title, unit) in enumerate(zip(ax, ("external knee flexion moment", "tibial compression",
+                                                  "AP shear (+ anterior)", "ML shear (+ lateral)",
+                                                  "muscle force (% of max)", "knee flexion"),
+                                             ("%BW·HT", "BW", "BW", "BW", "%", "deg"))):
+        if j >= 3:
+            a.set_xlabel("time (s)")
+        a.set_ylabel(unit)
+        a.set_title(title, y=1.0)  # a fixed title position: matplotlib skips placing it around the tick labels
     ax[4].legend(fontsize=6)
     ax[0].legend()
-    knee_deg = np.degrees(result.motion.q[:, result.model.q_index["knee_flexion"]])
-    ax[5].plot(t, knee_deg, "k")
-    ax[5].set(title="knee flexion", xlabel="time (s)", ylabel="deg")
     fig.suptitle(result.name + (" — SYNTHETIC input" if result.synthetic else ""))
     path = Path(path)
     fig.savefig(path, dpi=90)

@@ -5,9 +5,11 @@ from disk, with no server and no network: three.js and the data are embedded
 in it. The trial can be
 
 * an analysed :class:`~hkf.study.TrialResult` (or a list of them) in memory;
-* the output folder of ``hkf demo`` or ``hkf run`` (the ``NAME_CONDITION.sto``
-  tables that :func:`hkf.study.write_trial` writes: joint coordinates, tibial
-  force, muscle % of maximum);
+* the output folder of ``hkf demo`` or ``hkf run`` (the STO tables that
+  :func:`hkf.study.write_trial` writes: the motion ``NAME_kinematics.sto`` and,
+  per condition, ``NAME_CONDITION_muscle_forces.sto`` and
+  ``NAME_CONDITION_tibial_force.sto``; hkf's or OpenSim's coordinate names,
+  as their headers say);
 * a trial file (``TRIAL.toml``, :func:`hkf.trial.load_trial`), or its
   :class:`~hkf.trial.TrialInputs`: the motion and the measured loads only.
 
@@ -22,8 +24,8 @@ The page draws
 * the 161 muscle elements as polylines through their origin, via points and
   insertion in their body frames (straight between via points: the wraps over
   the femoral sphere and the condyles are not drawn), coloured by activation
-  (element force / σ·PCSA) where the result has it per element, else by its
-  muscle's % of maximum (the ``*_pct_max`` columns of the STO tables);
+  (element force / σ·PCSA: the element forces in N of the muscle-force tables,
+  σ from their header);
 * the forces as arrows that start at the point of application and point
   along the force on the body named: ground (and knee–floor) reactions at the
   centre of pressure, thigh–calf and heel–gluteal contact on the calf / heel at
@@ -36,9 +38,10 @@ The page draws
 
 Lab frame: Y up, metres, seconds, newtons (the page converts forces to body
 weights for the arrows and the read-out). The result tables of ``hkf run``
-hold the joint coordinates but not the pelvis pose nor the ground reactions:
-give the trial file too (``trial=``) to see them, otherwise the pelvis is held
-at the lab origin and the page says so. ``hkf demo`` folders need nothing
+hold the motion (pelvis pose and joint coordinates) but not the ground
+reactions: give the trial file too (``trial=``) to see them; a kinematics table
+without the pelvis pose holds the pelvis at the lab origin and the page says
+so. ``hkf demo`` folders need nothing
 else: their URDF is in the folder and their SYNTHETIC movements are made
 again (:func:`hkf.movements.synthetic_movement`) and checked against the
 tables' coordinates. Trials longer than ``max_frames`` are decimated (every
@@ -75,7 +78,6 @@ BODIES = ("pelvis", "femur", "tibia", "foot", "patella")
 CONDITIONS = ("contact", "no_contact")  # menu order: the condition with every load first
 DEFAULT_MAX_FRAMES = 2000
 _NO_DATA = 255  # activation byte of a muscle the result has no column for
-_STO_NAME = re.compile(r"^(?P<trial>.+?)_(?P<condition>no_contact|contact)(?:_(?P<kind>[A-Za-z0-9_]+))?$")
 
 
 class ViewerError(HkfError):
@@ -95,8 +97,7 @@ class _Arrow:
 @dataclass
 class _Condition:
     name: str
-    activation_pct: np.ndarray | None  # (F, elements) or (F, muscles) % of maximum; NaN = no data
-    per_element: bool
+    activation_pct: np.ndarray | None  # (F, elements) % of maximum (force / σ·PCSA); NaN = no data
     tibial_force_tibia_n: np.ndarray | None  # (F, 3) femur-on-tibia force in the tibia frame
 
 
@@ -144,7 +145,7 @@ def _from_result(result, wrenches=None, contact_pairs=None) -> _Trial:
     ground, _ = _arrows_of(wrenches)
     _, contact = _arrows_of(contact_pairs)
     conditions = [
-        _Condition(c.condition, 100.0 * np.asarray(c.muscles.solution.activations), True, np.asarray(c.tibial.force_n))
+        _Condition(c.condition, 100.0 * np.asarray(c.muscles.solution.activations), np.asarray(c.tibial.force_n))
         for c in result.conditions.values()
     ]
     notes = [] if ground else ["no ground reaction given"]
@@ -164,48 +165,69 @@ def _from_trial_inputs(trial, contact_pairs=None) -> _Trial:
                    "with --trial for them)"])
 
 
-def _trial_and_condition(stem: str):
-    """``NAME_CONDITION`` (as :func:`hkf.study.write_trial` names its tables) or ``NAME_CONDITION_KIND``
-    → (NAME, CONDITION); None for other names."""
-    for condition in ("no_contact", "contact"):
-        if stem.endswith("_" + condition) and len(stem) > len(condition) + 1:
-            return stem[: -len(condition) - 1], condition
-    match = _STO_NAME.match(stem)
-    return (match["trial"], match["condition"]) if match else None
+def _table_of(stem: str):
+    """(TRIAL, CONDITION, KIND) of a table :func:`hkf.study.write_trial` writes: ``NAME_kinematics``
+    (CONDITION None: the motion of every condition) or ``NAME_CONDITION_KIND``; None for other names."""
+    from .study import KINEMATICS, TABLE_KINDS
+
+    match = re.match(rf"^(?P<trial>.+?)_(?P<condition>no_contact|contact)_(?P<kind>{'|'.join(TABLE_KINDS)})$", stem)
+    if match:
+        return match["trial"], match["condition"], match["kind"]
+    if stem.endswith("_" + KINEMATICS) and len(stem) > len(KINEMATICS) + 1:
+        return stem[: -len(KINEMATICS) - 1], None, KINEMATICS
+    return None
+
+
+def _columns(series) -> dict:
+    """label → (F,) column, with hkf's coordinate names and signs whatever the table's naming
+    (``hkf_coordinate_names=opensim``: :func:`hkf.opensim_export.opensim_labels` undone)."""
+    from .opensim_export import COORDINATE_NAMES_KEY, opensim_labels
+
+    labels, signs = list(series.labels), np.ones(len(series.labels))
+    if series.header.get(COORDINATE_NAMES_KEY) == "opensim":
+        labels, signs = opensim_labels(labels, inverse=True)
+    return dict(zip(labels, (series.data * signs).T))
 
 
 def _read_tables(folder: Path) -> dict:
-    """trial → condition → (time (F,), {label: (F,)}, in_degrees) merged over the folder's STO tables."""
+    """trial → condition (None for the kinematics) → kind → the table (:class:`~hkf.io.TimeSeries`),
+    for the folder's STO tables of the same times as the trial's kinematics."""
     from .io import read_sto
+    from .study import KINEMATICS
 
     tables: dict = {}
-    for path in sorted(folder.glob("*.sto")):
-        named = _trial_and_condition(path.stem)
-        if named is None:
-            continue
-        trial, condition = named
+    named = {path: _table_of(path.stem) for path in sorted(folder.glob("*.sto"))}
+    for path in sorted((p for p in named if named[p]), key=lambda p: named[p][1] is not None):  # kinematics first
+        trial, condition, kind = named[path]
         series = read_sto(path)
-        entry = tables.setdefault(trial, {}).setdefault(condition, [None, {}, None])
-        if entry[0] is None:
-            entry[0] = series.time_s
-        elif len(entry[0]) != len(series.time_s) or not np.allclose(entry[0], series.time_s):
-            log.warning("viewer: %s has other times than the %s tables before it; skipped", path, trial)
+        kinematics = tables.get(trial, {}).get(None, {}).get(KINEMATICS)
+        if kinematics is not None and (len(kinematics.time_s) != len(series.time_s)
+                                       or not np.allclose(kinematics.time_s, series.time_s)):
+            log.warning("viewer: %s has other times than %s_kinematics.sto; skipped", path, trial)
             continue
-        for label in series.labels:
-            entry[1].setdefault(label, series.column(label))
-        if "knee_flexion" in series.labels:
-            entry[2] = series.in_degrees
+        tables.setdefault(trial, {}).setdefault(condition, {})[kind] = series
     return tables
 
 
-def _q_from_columns(model, columns: dict, in_degrees, where: str) -> np.ndarray:
-    from .coordinates import COORDINATES
+def _q_from_columns(model, series, where: str) -> tuple[np.ndarray, bool]:
+    """q (F, 20) of a kinematics table, and whether it held the pelvis pose (else the pelvis is at
+    the lab origin, unturned)."""
+    from .coordinates import COORDINATES, PELVIS_Q_LABELS
 
+    columns = _columns(series)
     missing = [c for c in COORDINATES if c not in columns]
     if missing:
-        raise ViewerError(f"{where}: no column {missing[0]!r} (the tables hold no joint coordinates)")
-    return model.q_from_coordinates({c: columns[c] for c in COORDINATES}, degrees=in_degrees is not False,
-                                    knee_translation_from_flexion=False)
+        raise ViewerError(f"{where}: no column {missing[0]!r} (the table holds no joint coordinates)")
+    pelvis = all(c in columns for c in PELVIS_Q_LABELS)
+    position = quaternion = None
+    if pelvis:
+        position = np.column_stack([columns[c] for c in PELVIS_Q_LABELS[:3]])
+        quaternion = np.column_stack([columns[c] for c in PELVIS_Q_LABELS[3:]])
+        quaternion /= np.linalg.norm(quaternion, axis=1, keepdims=True)  # written to 10 digits
+    q = model.q_from_coordinates({c: columns[c] for c in COORDINATES}, degrees=series.in_degrees is not False,
+                                 pelvis_position_m=position, pelvis_quaternion_xyzw=quaternion,
+                                 knee_translation_from_flexion=False)
+    return q, pelvis
 
 
 def _max_coordinate_difference(model, q_a: np.ndarray, q_b: np.ndarray) -> tuple[float, str]:
@@ -215,21 +237,36 @@ def _max_coordinate_difference(model, q_a: np.ndarray, q_b: np.ndarray) -> tuple
     return float(np.max(np.abs(a[worst] - b[worst]))), worst
 
 
-def _conditions_from_columns(model, by_condition: dict) -> list:
-    names = [m.lower().replace(" ", "_") + "_pct_max" for m in model.spec.muscles.muscle_names]
+def _conditions_from_tables(model, by_condition: dict, where: str) -> list:
+    """The conditions of a trial's tables: element activations (force / σ·PCSA, % of maximum) from
+    ``NAME_CONDITION_muscle_forces`` (σ from its header) and the femur-on-tibia force from
+    ``NAME_CONDITION_tibial_force``."""
+    from .opensim_export import COORDINATE_NAMES_KEY, osim_muscle_name
+
     out = []
     for condition in CONDITIONS:
         if condition not in by_condition:
             continue
-        _, cols, _ = by_condition[condition]
-        frames = len(next(iter(cols.values())))
-        activation = None
-        if any(n in cols for n in names):
-            activation = np.column_stack([cols.get(n, np.full(frames, np.nan)) for n in names])
-        tibial = None
-        if all(f"tibial_{k}" in cols for k in ("compression", "ap_shear", "ml_shear")):
-            tibial = np.column_stack([cols["tibial_ap_shear"], -cols["tibial_compression"], cols["tibial_ml_shear"]])
-        out.append(_Condition(condition, activation, False, tibial))
+        kinds = by_condition[condition]
+        activation = tibial = None
+        forces = kinds.get("muscle_forces")
+        if forces is not None:
+            sigma = forces.header.get("hkf_specific_tension_n_per_cm2")
+            if sigma is None:
+                raise ViewerError(f"{where}_{condition}_muscle_forces.sto: no hkf_specific_tension_n_per_cm2 in "
+                                  "its header (the maximal forces of the elements)")
+            names = list(model.muscles.names)
+            if forces.header.get(COORDINATE_NAMES_KEY) == "opensim":
+                names = [osim_muscle_name(n) for n in names]
+            columns = dict(zip(forces.labels, forces.data.T))
+            frames = len(forces.time_s)
+            newtons = np.column_stack([columns.get(n, np.full(frames, np.nan)) for n in names])
+            activation = 100.0 * newtons / model.muscles.max_force_n(float(sigma))
+        t = kinds.get("tibial_force")
+        if t is not None:
+            tibial = np.column_stack([t.column("tibial_ap_shear"), -t.column("tibial_compression"),
+                                      t.column("tibial_ml_shear")])
+        out.append(_Condition(condition, activation, tibial))
     return out
 
 
@@ -263,11 +300,13 @@ def _trial_order(name: str) -> tuple:
 
 
 def _from_folder(folder: Path, model=None, trial=None, contact_pairs=None) -> tuple[list, object]:
+    from .study import KINEMATICS
+
     tables = _read_tables(folder)
-    usable = {t: c for t, c in tables.items() if any("knee_flexion" in cols for _, cols, _ in c.values())}
+    usable = {t: c for t, c in tables.items() if KINEMATICS in c.get(None, {})}
     if not usable:
-        raise ViewerError(f"{folder}: no trial results (NAME_contact.sto / NAME_no_contact.sto with joint "
-                          "coordinates, as hkf run and hkf demo write)")
+        raise ViewerError(f"{folder}: no trial results (NAME_kinematics.sto and NAME_CONDITION_*.sto tables, "
+                          "as hkf run and hkf demo write)")
     if model is None and trial is not None:
         model = trial.model
     if model is None:
@@ -283,10 +322,10 @@ def _from_folder(folder: Path, model=None, trial=None, contact_pairs=None) -> tu
             raise ViewerError(f"{folder}: no results of trial {trial.name!r} (it holds {sorted(usable)})")
     trials = []
     for name, by_condition in sorted(usable.items(), key=lambda item: _trial_order(item[0])):
-        time, cols, in_degrees = next(v for v in by_condition.values() if "knee_flexion" in v[1])
-        where = f"{folder}/{name}_*.sto"
-        q = _q_from_columns(model, cols, in_degrees, where)
-        view = _Trial(name, time, q, conditions=_conditions_from_columns(model, by_condition))
+        kinematics = by_condition[None][KINEMATICS]
+        time = kinematics.time_s
+        q, has_pelvis = _q_from_columns(model, kinematics, f"{folder}/{name}_{KINEMATICS}.sto")
+        view = _Trial(name, time, q, conditions=_conditions_from_tables(model, by_condition, f"{folder}/{name}"))
         if trial is not None and (trial.name == name or len(usable) == 1):
             shown = _from_trial_inputs(trial, contact_pairs)
             if len(shown.q) != len(q):
@@ -302,10 +341,13 @@ def _from_folder(folder: Path, model=None, trial=None, contact_pairs=None) -> tu
             view.q, view.synthetic = mv.q, True
             view.ground, _ = _arrows_of(mv.wrenches_without_contact)
             _, view.contact = _arrows_of(mv.contact_pairs)
-        else:
+        elif not has_pelvis:
             view.notes.append("the result tables hold no pelvis pose: the pelvis is held at the lab origin "
                               "(give the trial file, hkf view DIR --trial TRIAL.toml, to see the whole motion and "
                               "the ground reaction)")
+        else:
+            view.notes.append("no ground reaction in the result tables (give the trial file, hkf view DIR "
+                              "--trial TRIAL.toml, to see it)")
         trials.append(view)
     return trials, model
 
@@ -392,7 +434,6 @@ def _trial_data(model, t: _Trial, max_frames: int) -> dict:
         if c.activation_pct is not None:
             a = np.asarray(c.activation_pct, float)[idx]
             entry["activation"] = _b64(np.where(np.isnan(a), _NO_DATA, np.clip(np.round(a), 0, 254)), "u1")
-            entry["activation_per"] = "element" if c.per_element else "muscle"
         if c.tibial_force_tibia_n is not None:
             f_tibia = np.asarray(c.tibial_force_tibia_n, float)[idx]
             lab = Rotation.from_quat(poses[:, 2, 3:]).apply(f_tibia)
@@ -441,7 +482,6 @@ def _static_data(model) -> dict:
         "muscles": {
             "element_names": list(m.names),
             "muscle_names": list(m.muscle_names),
-            "element_muscle": np.asarray(m.muscle_index, int).tolist(),
             "point_body": _b64(point_body, "u1"),
             "point_local": _b64(point_local, "<f4"),
             "element_start": np.asarray(start, int).tolist(),
@@ -715,7 +755,7 @@ const trials = D.trials.map((t) => ({
   ground: t.ground.map(decodeArrow), contact: t.contact.map(decodeArrow),
   conditions: t.conditions.map((c) => ({
     name: c.name, contactApplied: c.contact_applied,
-    activation: c.activation ? decode(c.activation, Uint8Array) : null, per: c.activation_per || null,
+    activation: c.activation ? decode(c.activation, Uint8Array) : null,
     tibial: c.tibial ? decodeArrow(c.tibial) : null, tibialBW: c.tibial_bw ? decode(c.tibial_bw, Float32Array) : null,
   })),
 }));
@@ -746,8 +786,7 @@ function updateMuscles(t, c, f) {
     tmpV.set(pointLocal[3 * p], pointLocal[3 * p + 1], pointLocal[3 * p + 2]).applyQuaternion(tmpQ);
     pointWorld[3 * p] = tmpV.x + t.poses[o]; pointWorld[3 * p + 1] = tmpV.y + t.poses[o + 1]; pointWorld[3 * p + 2] = tmpV.z + t.poses[o + 2];
   }
-  const act = c && c.activation, perElement = c && c.per === "element";
-  const width = act ? (perElement ? nElements : M.muscle_names.length) : 0;
+  const act = c && c.activation;
   for (let s = 0; s < nSegments; s++) {
     for (let k = 0; k < 2; k++) {
       const p = segPoint[2 * s + k];
@@ -756,7 +795,7 @@ function updateMuscles(t, c, f) {
       musclePositions[6 * s + 3 * k + 2] = pointWorld[3 * p + 2];
     }
     const e = segElement[s];
-    colourOf(act ? act[f * width + (perElement ? e : M.element_muscle[e])] : 255, muscleColours, 6 * s);
+    colourOf(act ? act[f * nElements + e] : 255, muscleColours, 6 * s);
   }
   muscleGeometry.attributes.position.needsUpdate = true;
   muscleGeometry.attributes.color.needsUpdate = true;

@@ -65,7 +65,7 @@ def test_a_study_runs_resumes_and_reports_a_failing_trial(tmp_path):
     # the tidy table is the job's STO outputs, frame by frame, both conditions
     table = read_cohort_table(first.table)
     for condition in ("no_contact", "contact"):
-        sto = read_sto(out / "m" / "FS" / f"FS_{condition}.sto")
+        sto = read_sto(out / "m" / "FS" / f"FS_{condition}_tibial_force.sto")
         rows = [i for i, c in enumerate(table["condition"]) if c == condition]
         np.testing.assert_allclose(table["tibial_compression_bw"][rows], sto.column("tibial_compression_bw"),
                                    rtol=1e-6, atol=1e-9)
@@ -84,6 +84,13 @@ def test_a_study_runs_resumes_and_reports_a_failing_trial(tmp_path):
     assert {o.job.folder: o.status for o in second.outcomes} == {"m/FS": "skipped", "m/broken": "failed"}
     assert (out / "m" / "FS" / "job.json").stat().st_mtime_ns == stamp
     assert second.table.read_bytes() == first.table.read_bytes()
+
+    # OpenSim's coordinate names: not the job that finished, so it runs again and its tables say so
+    third = run_study(study, out, workers=1, opensim_names=True)
+    assert {o.job.folder: o.status for o in third.outcomes} == {"m/FS": "done", "m/broken": "failed"}
+    kinematics = read_sto(out / "m" / "FS" / "FS_kinematics.sto")
+    assert kinematics.header["hkf_coordinate_names"] == "opensim" and "knee_angle_r" in kinematics.labels
+    assert third.table.read_bytes() == first.table.read_bytes()  # the tidy table keeps hkf's conventions
 
     # the CLI: exit status 1 when a job failed, the failure named
     assert main(["batch", str(study), "-o", str(out)]) == 1

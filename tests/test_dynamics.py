@@ -409,17 +409,30 @@ def test_clear_errors(model):
         inverse_dynamics(model, bad, z, z)
 
 
-def test_to_table_holds_every_joint_load_in_si(model):
+def test_to_table_holds_every_joint_load_with_its_unit(model):
     rng = np.random.default_rng(8)
     q, v, a = random_motion(model, rng, 3)
     wrenches, _ = random_wrenches(model, q, rng)
     loads = inverse_dynamics(model, q, v, a, wrenches)
     time_s = np.array([0.0, 0.01, 0.02])
     table = loads.to_table(time_s, 100.0, name="trial_id", header={"hkf_source": "test"})
-    assert table.name == "trial_id" and table.header == {"hkf_source": "test"} and table.rate_hz == 100.0
+    assert table.name == "trial_id" and table.rate_hz == 100.0 and table.in_degrees is False
+    assert table.header["hkf_source"] == "test" and table.header["hkf_loads"].startswith("internal")
     np.testing.assert_array_equal(table.time_s, time_s)
-    assert len(table.labels) == 19 + 4 * 6  # every generalized force, then force and moment of each group
-    np.testing.assert_array_equal(table.column("knee_flexion_generalized"), loads.coordinate("knee_flexion"))
-    np.testing.assert_array_equal(table.column("pelvis_rz_generalized"), loads.tau[:, 5])
+    assert len(table.labels) == 2 * 19 + 4 * 6  # every generalized force in SI and %, then force and moment of each group
+    units = dict(zip(table.labels, table.units))
+    np.testing.assert_array_equal(table.column("knee_flexion_moment"), loads.coordinate("knee_flexion"))
+    np.testing.assert_array_equal(table.column("pelvis_rz_moment"), loads.tau[:, 5])
+    np.testing.assert_array_equal(table.column("knee_anterior_force"), loads.coordinate("knee_anterior"))
     np.testing.assert_array_equal(table.column("knee_force_y_tibia"), loads.knee.force[:, 1])
     np.testing.assert_array_equal(table.column("ankle_moment_z_foot"), loads.ankle.moment[:, 2])
+    assert (units["knee_flexion_moment"], units["knee_anterior_force"], units["knee_force_y_tibia"]) == ("N·m", "N", "N")
+    # normalised columns: 100 × value / (BW × height) for moments, 100 × value / BW for forces
+    bw, ht = model.body_weight_n, model.subject.height_m
+    np.testing.assert_allclose(table.column("knee_flexion_moment_bwht"), 100 * loads.coordinate("knee_flexion") / (bw * ht))
+    np.testing.assert_allclose(table.column("pelvis_ty_force_bw"), 100 * loads.tau[:, 1] / bw)
+    assert (units["knee_flexion_moment_bwht"], units["pelvis_ty_force_bw"]) == ("%BW·HT", "%BW")
+    assert all(units.values())
+    external = inverse_dynamics(model, q, v, a, wrenches, external=True).to_table(time_s, 100.0)
+    assert external.header["hkf_loads"].startswith("external")
+    np.testing.assert_allclose(external.data, -table.data, atol=1e-9)

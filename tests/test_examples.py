@@ -49,4 +49,4 @@ def test_moment_arm_table(tmp_path):
 @pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
 def test_walking_trial(tmp_path):
     assert load("walking_trial").main([str(DATA), "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "subject01_walk1_no_contact.sto").is_file()
+    assert (tmp_path / "subject01_walk1_no_contact_muscle_forces.sto").is_file()

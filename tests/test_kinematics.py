@@ -601,5 +601,5 @@ def test_trial_file_with_functional_hip_and_knee_trials(tmp_path):
     np.testing.assert_allclose(q[:, rotations], q_true[10:-10, 7:][:, rotations], atol=5e-4)
     np.testing.assert_allclose(q[:, translations], q_true[10:-10, 7:][:, translations], atol=1e-4)
     assert main(["id", str(tmp_path / "trial.toml"), "-o", str(tmp_path / "out")]) == 0
-    header = io.read_sto(tmp_path / "out" / "functional_no_contact_id.sto").header
+    header = io.read_sto(tmp_path / "out" / "functional_no_contact_joint_loads.sto").header
     assert header["hkf_hip_centre"] == methods["hip_centre"]

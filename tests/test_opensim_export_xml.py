@@ -89,3 +89,7 @@ def test_opensim_labels_rename_and_sign_coordinate_columns():
     assert labels == ["time", "knee_angle_r", "knee_angle_r_generalized", "hip_flexion_r",
                       "hip_adduction_r_generalized", "ankle_angle_r", "knee_anterior", "ankle_tx", "knee_moment_x_tibia"]
     np.testing.assert_array_equal(signs, [1, -1, -1, 1, 1, 1, 1, 1, 1])
+    back, back_signs = opensim_labels(labels, inverse=True)
+    assert back == ["time", "knee_flexion", "knee_flexion_generalized", "hip_flexion", "hip_adduction_generalized",
+                    "ankle_flexion", "knee_anterior", "ankle_tx", "knee_moment_x_tibia"]
+    np.testing.assert_array_equal(back_signs, signs)

@@ -65,7 +65,9 @@ def test_demo_writes_results_and_summary(tmp_path):
         assert c.hip_moment_change_max_nm < 1e-8
     names = {p.name for p in tmp_path.iterdir()}
     for stem in ("synthetic_FS_male", "synthetic_PK_male"):
-        assert {f"{stem}_no_contact.csv", f"{stem}_contact.csv", f"{stem}_contact.sto", f"{stem}.png"} <= names
+        tables = [f"{stem}_kinematics"] + [f"{stem}_{c}_{kind}" for c in ("no_contact", "contact")
+                                             for kind in ("joint_loads", "muscle_forces", "tibial_force")]
+        assert {f"{t}.{ext}" for t in tables for ext in ("sto", "csv")} | {f"{stem}.png"} <= names
     assert {"summary.csv", "summary.md", "generic_male.urdf", "generic_male.hkf.json"} <= names
     text = (tmp_path / "summary.md").read_text()
     assert "Table 6-2" in text and "SYNTHETIC" in text and "femur-on-tibia" in text
@@ -76,8 +78,9 @@ def test_demo_writes_results_and_summary(tmp_path):
     assert float(cells[2]) == pytest.approx(fs.comp_bw, abs=0.006)
     assert float(cells[5]) == pytest.approx(-fs.ap_bw, abs=0.006) and float(cells[8]) == pytest.approx(-fs.ml_bw, abs=0.006)
     # every output states the tibial-force signs: the STO headers and the summary CSV
-    sto = read_sto(tmp_path / "synthetic_FS_male_contact.sto")
+    sto = read_sto(tmp_path / "synthetic_FS_male_contact_tibial_force.sto")
     assert sto.header["hkf_tibial_force_convention"].startswith("femur-on-tibia force in the tibia frame")
+    sto = read_sto(tmp_path / "synthetic_FS_male_contact_muscle_forces.sto")
     assert sto.header["hkf_balanced"] == "hip_flexion,hip_adduction,hip_rotation,knee_flexion,ankle_flexion,ankle_adduction"
     with open(tmp_path / "summary.csv", newline="") as f:
         assert all(row["tibial_force_convention"].startswith("femur-on-tibia") for row in csv.DictReader(f))
@@ -114,12 +117,13 @@ def _walk_trial(tmp_path, **changes):
 def test_hkf_id_on_the_walking_trial(tmp_path, capsys):
     trial = _walk_trial(tmp_path)
     assert main(["id", str(trial), "-o", str(tmp_path / "out")]) == 0
-    sto = read_sto(tmp_path / "out" / "walk_no_contact_id.sto")
-    assert sto.name == "walk_no_contact_id" and "knee_flexion_generalized" in sto.labels
+    sto = read_sto(tmp_path / "out" / "walk_no_contact_joint_loads.sto")
+    assert sto.name == "walk_no_contact_joint_loads" and "knee_flexion_moment" in sto.labels
     # the joint-centre methods are recorded in the output
     assert sto.header["hkf_hip_centre"].startswith("Harrington et al. 2007")
     assert sto.header["hkf_knee_centre"].startswith("epicondyle midpoint")
-    assert sorted(verify_manifest(tmp_path / "out")["files"]) == ["walk_no_contact_id.csv", "walk_no_contact_id.sto"]
+    assert sorted(verify_manifest(tmp_path / "out")["files"]) == [
+        "walk_kinematics.csv", "walk_kinematics.sto", "walk_no_contact_joint_loads.csv", "walk_no_contact_joint_loads.sto"]
     assert "static" not in capsys.readouterr().out  # a walk has no squat phases, and the console does not say so
 
 
@@ -129,10 +133,10 @@ def test_rerun_replaces_the_whole_output_folder(tmp_path, capsys):
     is refused (nothing deleted) unless --overwrite."""
     out = tmp_path / "out"
     assert main(["id", str(_walk_trial(tmp_path, contact='source = "normative"\nposture = "FS"')), "-o", str(out)]) == 0
-    assert {p.name for p in out.iterdir()} >= {"walk_contact_id.sto", "walk_no_contact_id.sto"}
+    assert {p.name for p in out.iterdir()} >= {"walk_contact_joint_loads.sto", "walk_no_contact_joint_loads.sto"}
     assert main(["id", str(_walk_trial(tmp_path)), "-o", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["hkf_manifest.json", "walk_no_contact_id.csv",
-                                                      "walk_no_contact_id.sto"]
+    assert sorted(p.name for p in out.iterdir()) == ["hkf_manifest.json", "walk_kinematics.csv", "walk_kinematics.sto",
+                                                      "walk_no_contact_joint_loads.csv", "walk_no_contact_joint_loads.sto"]
     verify_manifest(out)
     mine = tmp_path / "mine"
     mine.mkdir()

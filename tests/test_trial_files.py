@@ -384,7 +384,7 @@ def test_markers_missing_at_the_start_need_crop(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
     trial = _walk_toml(tmp_path, dynamic, '[options]\ncrop = "longest_complete"\n')
     assert main(["id", str(trial), "-o", str(tmp_path / "out")]) == 0
-    sto = read_sto(tmp_path / "out" / "walk_no_contact_id.sto")
+    sto = read_sto(tmp_path / "out" / "walk_no_contact_joint_loads.sto")
     assert sto.time_s[0] == pytest.approx(walk.time_s[15]) and len(sto.time_s) == len(walk.time_s) - 15
     assert sto.header["hkf_crop"].startswith(f"frames 15–{len(walk.time_s) - 1} of {len(walk.time_s)}")
     # zero_is_missing = false: the zeros are taken as positions, and the thigh cluster's shape refuses them
@@ -411,7 +411,7 @@ def test_example_trials_run_hkf_id(tmp_path, caplog, example, data, n_plates):
     assert [p.body for p in plates] == ["foot"] * n_plates
     peak = sum(p.force_n[:, 1] for p in plates).max() / (trial.model.subject.mass_kg * 9.81)
     assert 0.9 < peak < 1.6, peak  # walking: about 1.1–1.3 body weights
-    sto = read_sto(next((tmp_path / "out").glob("*_no_contact_id.sto")))
+    sto = read_sto(next((tmp_path / "out").glob("*_no_contact_joint_loads.sto")))
     assert len(sto.time_s) == len(kin.time_s) and sto.header["hkf_crop"] == "none (whole trial)"
     if data == GC6:
         # knee/ankle landmarks are 0 0 0 in every dynamic frame: reconstructed from the clusters

@@ -6,6 +6,7 @@ import json
 import math
 import re
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -90,13 +91,16 @@ def test_page_holds_the_trial_as_forward_kinematics_and_result_columns(page, dem
     conditions = {c["name"]: c for c in trial["conditions"]}
     assert list(conditions) == ["contact", "no_contact"] and conditions["contact"]["contact_applied"]
     assert not conditions["no_contact"]["contact_applied"]
-    sto = read_sto(demo / "synthetic_PK_male_contact.sto")
+    forces = read_sto(demo / "synthetic_PK_male_contact_muscle_forces.sto")
     c = conditions["contact"]
-    assert c["activation_per"] == "muscle"
-    muscles = data["muscles"]["muscle_names"]
-    activation = _decode(c["activation"], "u1", len(muscles))
-    k = muscles.index("Vastus Lateralis")
-    assert np.array_equal(activation[:, k], np.clip(np.round(sto.column("vastus_lateralis_pct_max")), 0, 254))
+    elements = data["muscles"]["element_names"]
+    activation = _decode(c["activation"], "u1", len(elements))  # % of maximum per element, rounded
+    max_n = model.muscles.max_force_n(float(forces.header["hkf_specific_tension_n_per_cm2"]))
+    for name in ("Vastus Lateralis (inferior) 1", "Biceps Femoris Longus 1", "Soleus (medial) 1"):
+        k = elements.index(name)
+        assert np.array_equal(activation[:, k], np.clip(np.round(100 * forces.column(name) / max_n[k]), 0, 254))
+    assert activation.max() > 5  # the muscles are active somewhere
+    sto = read_sto(demo / "synthetic_PK_male_contact_tibial_force.sto")
     tibial_bw = _decode(c["tibial_bw"], "<f4", 3)
     assert np.allclose(tibial_bw[:, 0], sto.column("tibial_compression_bw"), atol=1e-5)
     assert np.allclose(tibial_bw[:, 1], sto.column("tibial_ap_shear_bw"), atol=1e-5)
@@ -110,14 +114,19 @@ def test_page_holds_the_trial_as_forward_kinematics_and_result_columns(page, dem
     assert len(data["muscles"]["element_start"]) == len(data["muscles"]["element_names"]) + 1 == 162
 
 
-def test_tables_without_the_motion_hold_the_pelvis_and_decimate(demo, motion, tmp_path, capsys):
-    """Result tables whose movement cannot be re-made: the pelvis is held at the origin and the page
-    says so; max_frames decimates and says so too."""
-    FRAMES = len(motion[1])
+def test_tables_without_the_motion_show_their_pelvis_and_decimate(demo, motion, tmp_path, capsys):
+    """Result tables whose movement cannot be re-made: the kinematics table's pelvis pose is shown, or,
+    in a table without it, the pelvis is held at the origin, and the page says so; max_frames
+    decimates and says so too."""
+    from hkf.io import write_sto
+
+    model, q = motion
+    FRAMES = len(q)
     folder = tmp_path / "run"
     folder.mkdir()
-    for condition in ("contact", "no_contact"):
-        shutil.copy(demo / f"synthetic_PK_male_{condition}.sto", folder / f"squat_{condition}.sto")
+    for path in demo.glob("synthetic_PK_male_*.sto"):
+        if "bands" not in path.name:
+            shutil.copy(path, folder / path.name.replace("synthetic_PK_male", "squat"))
     html = tmp_path / "squat.html"
     assert main(["view", str(folder), "-o", str(html)]) == 2  # no URDF there, none given
     err = capsys.readouterr().err
@@ -129,11 +138,36 @@ def test_tables_without_the_motion_hold_the_pelvis_and_decimate(demo, motion, tm
     stride = math.ceil(FRAMES / 10)
     assert trial["stride"] == stride and trial["frames"] == len(range(0, FRAMES, stride))
     assert any(f"every {stride}th of {FRAMES} frames" in n for n in trial["notes"])
-    assert any("held at the lab origin" in n for n in trial["notes"]) and trial["ground"] == []
+    assert any("no ground reaction" in n for n in trial["notes"]) and trial["ground"] == []
+    poses = _decode(trial["poses"], "<f4", 35).reshape(trial["frames"], 5, 7)
+    np.testing.assert_allclose(poses[:, 0, :3], q[::stride, :3], atol=1e-6)  # the pelvis of the kinematics table
+    time = np.frombuffer(base64.b64decode(trial["time"]), "<f4")
+    assert np.allclose(time, read_sto(folder / "squat_kinematics.sto").time_s[::stride])
+    # a kinematics table with the joint coordinates only
+    table = read_sto(folder / "squat_kinematics.sto")
+    keep = [i for i, label in enumerate(table.labels) if not label.startswith("pelvis_")]
+    write_sto(folder / "squat_kinematics.sto", replace(table, labels=tuple(table.labels[i] for i in keep),
+                                                       data=table.data[:, keep], units=tuple(table.units[i] for i in keep)))
+    assert main(args) == 0
+    (trial,) = _data(html)["trials"]
+    assert any("held at the lab origin" in n for n in trial["notes"])
     poses = _decode(trial["poses"], "<f4", 35).reshape(trial["frames"], 5, 7)
     assert np.allclose(poses[:, 0, :3], 0) and np.allclose(poses[:, 0, 3:], [0, 0, 0, 1])
-    time = np.frombuffer(base64.b64decode(trial["time"]), "<f4")
-    assert np.allclose(time, read_sto(folder / "squat_contact.sto").time_s[::stride])
+
+
+def test_opensim_named_tables_show_the_same_motion_and_activations(demo, page, tmp_path):
+    """A folder written with OpenSim's names (hkf demo --opensim-names) gives the page of hkf's names."""
+    out = tmp_path / "osim"
+    with output_folder(out, command="hkf demo --opensim-names (one posture)") as tmp:
+        run_demo(tmp, rate_hz=RATE_HZ, postures=("PK",), plots=False, contact_uncertainty=0, opensim_names=True)
+    assert "knee_angle_r" in read_sto(out / "synthetic_PK_male_kinematics.sto").labels
+    html = tmp_path / "osim.html"
+    assert main(["view", str(out), "-o", str(html)]) == 0
+    (mine,), (theirs,) = _data(html)["trials"], _data(page)["trials"]
+    for key in ("poses", "angles", "time"):
+        assert mine[key] == theirs[key], key
+    for a, b in zip(mine["conditions"], theirs["conditions"]):
+        assert a["activation"] == b["activation"] and a["tibial_bw"] == b["tibial_bw"]
 
 
 def test_bad_sources_are_one_line_errors(demo, tmp_path, capsys):

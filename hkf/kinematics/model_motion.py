@@ -16,8 +16,8 @@ import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from hkf.coordinates import (
-    ANKLE_FRAME_JOINT, ANKLE_TRANSLATIONS, COORDINATES, JOINT_CENTRE_COORDINATES, JOINTS, KNEE_TRANSLATION, NQ, NV, PELVIS_Q_LABELS,
-    Q_INDEX, ROTATIONAL_COORDINATES, TRANSLATIONAL_COORDINATES, V_INDEX, apply_knee_rollback,
+    ANKLE_FRAME_JOINT, ANKLE_TRANSLATIONS, JOINT_CENTRE_COORDINATES, JOINTS, KNEE_TRANSLATION, NQ, NV,
+    Q_INDEX, ROTATIONAL_COORDINATES, V_INDEX, apply_knee_rollback,
 )
 from hkf.io import MarkerData, TimeSeries
 from hkf.motion import Motion
@@ -180,25 +180,11 @@ class ModelKinematics(Motion):
     poses: SegmentPoses
     methods: dict[str, str] = field(default_factory=dict)
 
-    def coordinates(self, degrees: bool = True) -> dict[str, np.ndarray]:
-        """The 13 joint coordinates by name (F,): rotations in degrees (or rad), translations in m."""
-        scale = 180.0 / np.pi if degrees else 1.0
-        return {n: self.q[:, Q_INDEX[n]] * (1.0 if n in TRANSLATIONAL_COORDINATES else scale) for n in COORDINATES}
-
-    def to_series(self) -> TimeSeries:
-        """Pelvis pose and joint coordinates as a table in degrees (for :func:`hkf.io.write_sto`)."""
-        named = self.coordinates(degrees=True)
-        return TimeSeries(
-            time_s=self.time_s,
-            labels=PELVIS_Q_LABELS + COORDINATES,
-            data=np.column_stack([self.q[:, :len(PELVIS_Q_LABELS)]] + [named[n] for n in COORDINATES]),
-            rate_hz=self.rate_hz,
-            units=("m",) * 3 + ("",) * 4 + tuple("m" if n in TRANSLATIONAL_COORDINATES else "deg" for n in COORDINATES),
-            in_degrees=True,
-            header={f"hkf_{key}": value for key, value in self.methods.items()},
-            name="hkf_coordinates",
-            source=self.poses.source,
-        )
+    def to_series(self, *, name: str = "hkf_coordinates", header: dict | None = None) -> TimeSeries:
+        """:meth:`Motion.to_series <hkf.motion.Motion.to_series>` with ``hkf_<key>`` header entries
+        saying how the kinematics were made (:attr:`methods`) before ``header``."""
+        methods = {f"hkf_{key}": value for key, value in self.methods.items()}
+        return super().to_series(name=name, header={**methods, **(header or {})})
 
 
 def kinematics_from_markers(
