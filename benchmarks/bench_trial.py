@@ -7,9 +7,12 @@ the joins are not smooth, which only matters for timing) and run through marker
 processing, kinematics, inverse dynamics, static optimization (161 elements,
 all pairs) and the tibial force, without and with a normative thigh–calf contact
 (walking never reaches its onset, so the second condition costs the same), then
-written as ``hkf run`` writes it (CSV and STO per condition, the PNG plot, the
-summary CSV) to a temporary folder. Single-threaded BLAS; wall and CPU time of
-this process (the CPU time is what one core costs on a shared machine). Static
+written as ``hkf run`` writes it (STO and CSV tables: the kinematics, and per
+condition joint loads, muscle forces and tibial force; the PNG plot; the summary
+CSV) to a temporary folder, and once more without the plot (``hkf run
+--no-plots``; the first writing pays matplotlib's import). Single-threaded BLAS;
+wall and CPU time of this process (the CPU time is what one core costs on a
+shared machine). Static
 optimization alone (both conditions, the same arrays) is timed again afterwards
 and its share printed. Baseline in the same run: the thesis' reported 1.5 h for
 such a trial (fmincon with MultiStart) and our own inverse dynamics alone.
@@ -79,6 +82,11 @@ def main(argv=None):
         rows = summarise(result)
         paths = write_trial(result, tmp) + [write_summary(rows, Path(tmp) / "bench_summary.csv")]
         t4, c4 = time.perf_counter(), time.process_time()
+    with tempfile.TemporaryDirectory() as tmp:  # hkf run --no-plots
+        w0, wc0 = time.perf_counter(), time.process_time()
+        tables = write_trial(result, tmp, plots=False) + [write_summary(summarise(result), Path(tmp) / "s.csv")]
+        w1, wc1 = time.perf_counter(), time.process_time()
+        sizes = sum(p.stat().st_size for p in Path(tmp).iterdir()) / 1e6
     so = 0.0
     m = model.muscles
     for c in result.conditions.values():  # static optimization alone, on the arrays analyse_trial gave it
@@ -97,8 +105,10 @@ def main(argv=None):
     print(f"contact pairs:                    {t2 - t1:6.2f} s {c2 - c1:6.2f} s")
     print(f"both conditions (ID, SO, tibial): {t3 - t2:6.2f} s {c3 - c2:6.2f} s   (static optimization alone "
           f"{so:.2f} s CPU)")
-    print(f"writing ({len(paths)} files, plot included):  {t4 - t3:6.2f} s {c4 - c3:6.2f} s")
+    print(f"writing ({len(paths)} files, plot included): {t4 - t3:6.2f} s {c4 - c3:6.2f} s")
+    print(f"writing without the plot ({len(tables)} files, {sizes:.0f} MB): {w1 - w0:6.2f} s {wc1 - wc0:6.2f} s")
     print(f"total, hkf run path:              {t4 - t0:6.2f} s {c4 - c0:6.2f} s   (target < 10 s)")
+    print(f"total, hkf run --no-plots path:   {t3 - t0 + w1 - w0:6.2f} s {c3 - c0 + wc1 - wc0:6.2f} s")
     print(f"baseline: inverse dynamics alone  {t6 - t5:6.2f} s; thesis (fmincon + MultiStart) ~5400 s")
     feasible = np.mean([c.muscles.solution.feasible.mean() for c in result.conditions.values()])
     print(f"feasible frames: {100 * feasible:.0f} %")
