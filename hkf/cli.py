@@ -163,11 +163,13 @@ def cmd_run(args) -> int:
     print(f"  {len(kin.q)} frames at {kin.rate_hz:g} Hz; contact: {trial.contact.get('source', 'none')}")
     for key in ("hip_centre", "knee_centre", "ankle_centre", "crop"):
         print(f"  {key.replace('_', ' ')}: {kin.methods[key]}")
-    sigma = float(trial.options.get("specific_tension_n_per_cm2", 30.0))
+    options = trial.analysis_options()
+    if options["passive"]:
+        print(f"  passive moments: {options['passive']} (hkf.passive)")
     with _steps(2 + bool(pairs)) as progress:  # geometry, then each condition
         result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates, contact_pairs=pairs,
                                posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
-                               specific_tension_n_per_cm2=sigma, progress=progress)
+                               progress=progress, **options)
     rows = summarise(result)
     bands = None
     if args.contact_uncertainty:
@@ -181,8 +183,7 @@ def cmd_run(args) -> int:
                            f"[contact] source is {trial.contact.get('source', 'none')!r}")
         print(f"  contact uncertainty: {args.contact_uncertainty} draws of the normative {contact.posture} contact")
         bands = contact_uncertainty(trial.model, kin, wrenches=trial.plates, contact=contact,
-                                    n_samples=args.contact_uncertainty, geometry=result.geometry,
-                                    specific_tension_n_per_cm2=sigma)
+                                    n_samples=args.contact_uncertainty, geometry=result.geometry, **options)
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
         paths = write_trial(result, tmp, plots=not args.no_plots, opensim_names=args.opensim_names)
         paths.append(write_summary(rows, tmp / f"{trial.name}_summary.csv"))

@@ -232,10 +232,9 @@ def _analyse(job: Job):
     except ValueError:  # e.g. walking: no plateau of knee flexion; summaries use the whole trial
         phases = None
     pairs = trial_contact_pairs(trial, phases.mask("ascent") if phases is not None else None)
-    sigma = float(trial.options.get("specific_tension_n_per_cm2", job.specific_tension_n_per_cm2))
     return analyse_trial(trial.model, kin, name=job.trial, wrenches=trial.plates, contact_pairs=pairs,
                          posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
-                         specific_tension_n_per_cm2=sigma)
+                         **trial.analysis_options(job.specific_tension_n_per_cm2))
 
 
 def tidy_rows(job: Job, result) -> list[dict]:

@@ -341,8 +341,9 @@ def trial_tables(result: TrialResult) -> dict[str, TimeSeries]:
       after the elements; ``<coordinate>_reserve``, the reserve actuator's generalized force on each
       balanced coordinate, N·m (positive along the coordinate); ``feasible``, 1 in a frame where no
       reserve counts (|reserve| > the header's ``hkf_reserve_threshold_nm`` and
-      > ``hkf_reserve_fraction`` × |τ|), else 0. Moment arms × element forces + reserve = the
-      ``<coordinate>_moment`` of the joint-loads table, on every balanced coordinate (docs/contract.md §9).
+      > ``hkf_reserve_fraction`` × |τ|), else 0; ``<coordinate>_passive``, N·m, when a passive-moment
+      law is used (header ``hkf_passive_moments``). Moment arms × element forces + reserve (+ passive) =
+      the ``<coordinate>_moment`` of the joint-loads table, on every balanced coordinate (docs/contract.md §9).
     * ``NAME_CONDITION_tibial_force``: compression, AP and ML shear of the femur-on-tibia force in
       the tibia frame, N and BW, signs in the header (``hkf_tibial_force_convention``).
 
@@ -360,16 +361,19 @@ def trial_tables(result: TrialResult) -> dict[str, TimeSeries]:
         tables[f"{stem}_{TABLE_KINDS[0]}"] = first[f"{stem}_{TABLE_KINDS[0]}"]
         head = _table_header(result.methods, result.synthetic, c.condition)
         m, sol = c.muscles, c.muscles.solution
+        passive = () if m.passive_nm is None else tuple(f"{coord}_passive" for coord in m.balanced)
         tables[f"{stem}_{TABLE_KINDS[1]}"] = TimeSeries(
             time_s=motion.time_s,
-            labels=tuple(m.element_names) + tuple(f"{coord}_reserve" for coord in m.balanced) + ("feasible",),
-            data=np.column_stack([sol.forces_n, sol.reserves_nm, sol.feasible.astype(float)]),
+            labels=tuple(m.element_names) + tuple(f"{coord}_reserve" for coord in m.balanced) + passive
+            + ("feasible",),
+            data=np.column_stack([sol.forces_n, sol.reserves_nm] + ([] if m.passive_nm is None else [m.passive_nm])
+                                 + [sol.feasible.astype(float)]),
             rate_hz=motion.rate_hz,
-            units=("N",) * len(m.element_names) + ("N·m",) * len(m.balanced) + ("1",),
+            units=("N",) * len(m.element_names) + ("N·m",) * (len(m.balanced) + len(passive)) + ("1",),
             in_degrees=False,
             header={**head, "hkf_specific_tension_n_per_cm2": f"{m.specific_tension_n_per_cm2:g}",
                     "hkf_balanced": ",".join(m.balanced), "hkf_reserve_threshold_nm": f"{sol.reserve_threshold_nm:g}",
-                    "hkf_reserve_fraction": f"{sol.reserve_fraction:g}"},
+                    "hkf_reserve_fraction": f"{sol.reserve_fraction:g}", "hkf_passive_moments": m.passive or "none"},
             name=f"{stem}_{TABLE_KINDS[1]}",
         )
         t = c.tibial

@@ -242,6 +242,14 @@ class TrialInputs:
     options: dict = field(default_factory=dict)
     source: str = ""
 
+    def analysis_options(self, specific_tension_n_per_cm2: float = 30.0) -> dict:
+        """Keyword arguments of :func:`hkf.study.analyse_trial` that ``[options]`` sets: σ (N/cm², default
+        ``specific_tension_n_per_cm2``) and the passive-moment law (None for ``"none"``)."""
+        passive = self.options.get("passive_moments", "none")
+        return {"specific_tension_n_per_cm2": float(self.options.get("specific_tension_n_per_cm2",
+                                                                     specific_tension_n_per_cm2)),
+                "passive": None if passive == "none" else passive}
+
 
 def _require(table: dict, key: str, where: str):
     if key not in table:

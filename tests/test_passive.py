@@ -57,3 +57,16 @@ def test_deep_flexion_is_flagged_as_beyond_the_walking_law(caplog):
         out = passive_moments("riener_edrich_1999", q)
     assert "1 of 2 frames" in caplog.text
     assert out[1, model.v_index["hip_flexion"]] > 0  # the sense the warning is about
+
+
+def test_trial_options_name_the_law_for_every_runner():
+    """``hkf run`` and ``hkf batch`` take σ and the passive law from ``TrialInputs.analysis_options``."""
+    from hkf.trial import TrialInputs
+
+    model = build_model()
+    plain = TrialInputs("t", model, None, [], options={})
+    assert plain.analysis_options() == {"specific_tension_n_per_cm2": 30.0, "passive": None}
+    assert plain.analysis_options(45.0)["specific_tension_n_per_cm2"] == 45.0
+    set_ = TrialInputs("t", model, None, [], options={"passive_moments": "riener_edrich_1999",
+                                                     "specific_tension_n_per_cm2": 61})
+    assert set_.analysis_options() == {"specific_tension_n_per_cm2": 61.0, "passive": "riener_edrich_1999"}

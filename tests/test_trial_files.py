@@ -78,6 +78,8 @@ def _doc(tmp_path, **changes) -> Path:
     ({"subject": 'sex = "male"\nheight_m = 1.8\nmass_kg = 72.6\n[subject.landmarks]\nheel = [0.1, 0.2]'},
      "[subject.landmarks] heel: expected an array of 3 numbers"),
     ({"options": 'crop = "longest"'}, "[options] crop = 'longest'; valid: 'none', 'longest_complete'"),
+    ({"options": 'passive_moments = "hill"'}, "[options] passive_moments = 'hill'; valid: 'none', 'riener_edrich_1999'"),
+    ({"options": 'passive_moments = "riener_edrich_1999"'}, None),
     ({"markers": 'static = "s.trc"\ndynamic = "d.trc"\nknee_alignment = "torsion"'},
      "[markers] knee_alignment = 'torsion'; valid: 'static', 'static_torsion', 'none'"),
     ({"name": "5"}, "trial.toml name: expected a string, got an integer 5"),
