@@ -18,7 +18,11 @@ of this process (the best of ``--repeats`` runs where timed repeatedly):
   frames that needed reserves, largest KKT residual);
 * the previous algorithm of the same module (every frame through at least one
   OSQP-solved QP of the SQP, one frame at a time: ``_BATCH = False``,
-  ``_QP_CONFIRMS = True``), and the largest difference of muscle forces (N);
+  ``_QP_CONFIRMS = True``), and the largest difference of muscle forces (N). Its
+  polish is the batched one run on one frame at a time, which costs more per
+  frame than the one-frame copy the module kept until the two were unified
+  (measured here: 205 → 89 frames/s on sagittal_knee, 115 → 43 on thesis9); only
+  the SQP fallback (about 1 frame in 150) takes that path in the algorithm itself;
 * the floor: the raw OSQP solve of the same QP (the SQP's Newton model of the
   cubic at each frame's optimum, ε = 1e-5, workspace kept and updated in place),
   warm-started at the frame's own optimum x, y: the confirming QP the previous
@@ -145,13 +149,13 @@ def newton_qps(R, tau, res, max_force, pcsa, pairs):
     """
     prob = optimization._Problem(max_force, pcsa, pairs, res.pair_tolerance, res.exponent, res.reserve_weight,
                                  R.shape[2])
-    batch = optimization._Batch(prob, R, tau)
-    a, lam, y, _, s, _, _ = optimization._solve_batch(prob, batch, res.tol)
+    frames = optimization._Frames.scaled(prob, R, tau)
+    a, lam, y, _, s, _, _ = optimization._solve_batch(prob, frames, res.tol)
     out = []
     for f in range(len(R)):
         scale = 1.0 + np.abs(y[f, : prob.d]).max()
         P, q = prob.newton_model(a[f], scale)
-        out.append((batch.frame(f), P, q, np.concatenate([a[f], s[f]]), y[f] / scale))
+        out.append((frames.take(slice(f, f + 1)), P, q, np.concatenate([a[f], s[f]]), y[f] / scale))
     return prob, out
 
 
@@ -172,8 +176,8 @@ def raw_osqp(prob, qps, pattern, start="own"):
     pairs = zip(qps[1:], qps[1:] if start == "own" else qps[:-1])
     for (fd, P, q, _, _), (_, _, _, x, y) in pairs:
         t0 = time.process_time()
-        qp.l[:d] = qp.u[:d] = fd.b
-        Ax = np.concatenate([fd.E.ravel()[qp._e_flat], 1.0 / (prob.sqrt_w * fd.M)])
+        qp.l[:d] = qp.u[:d] = fd.b[0]
+        Ax = np.concatenate([fd.E[0].ravel()[qp._e_flat], 1.0 / (prob.sqrt_w * fd.M[0])])
         qp.solver.update(q=q, l=qp.l, u=qp.u, Px=P, Ax=Ax, Ax_idx=qp._a_idx)
         t1 = time.process_time()
         qp.solver.warm_start(x=x, y=y)
@@ -206,8 +210,8 @@ def qpsolvers_osqp(prob, qps, eps=1e-5):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for fd, P, q, x, _ in qps[1:]:
-            A = sp.csc_matrix(np.hstack([fd.E, np.diag(1.0 / (prob.sqrt_w * fd.M))]))
-            sol = qpsolvers.solve_qp(sp.diags(P).tocsc(), q, G, np.zeros(2 * k), A, fd.b, lb, ub, solver="osqp",
+            A = sp.csc_matrix(np.hstack([fd.E[0], np.diag(1.0 / (prob.sqrt_w * fd.M[0]))]))
+            sol = qpsolvers.solve_qp(sp.diags(P).tocsc(), q, G, np.zeros(2 * k), A, fd.b[0], lb, ub, solver="osqp",
                                      initvals=x, eps_abs=eps, eps_rel=eps, polishing=False, verbose=False,
                                      max_iter=optimization._OSQP_MAX_ITER)
             failed += sol is None

@@ -60,7 +60,9 @@ operations over all frames of a batch at once:
    method with a line search: y_g(λ) = clip(((Ẽᵀλ)_g / (p κ_g))^(1/(p−1)), 0,
    1/max v), so the bounds are re-identified exactly and the moment rows hold to
    machine precision. A few active-set rounds release links whose multiplier has
-   the wrong sign and link violated pairs.
+   the wrong sign and link violated pairs. The polish is written once, over a leading frame
+   axis (``_polish``, ``_solve_linked``, ``_dual_newton``, ``_kkt``): the SQP of 2
+   polishes its one frame as a batch of one.
 4. KKT check of the cubic problem at the polished point (``_kkt``): inequality
    multipliers are recovered exactly along the pair forest, then
    KKT residual = max(stationarity, primal infeasibility, complementarity) in
@@ -119,15 +121,12 @@ _DUAL_MAX_ITER = 50
 _LINE_MAX_ITER = 30
 _SLOPE_ETA = 0.1  # line search: |ψ'(t)| ≤ η ψ'(0)
 _DUAL_TOL = 1e-13  # moment-row residual (fraction of M_j) ending the dual Newton
-_DUAL_TAIL = 4  # batched dual Newton: frames left that finish one at a time
 _OSQP_MAX_ITER = 2000
 _BIG = 1e20  # "infinite" bound for ProxQP
 _BATCH_FRAMES = 256  # frames solved together (~12 kB per frame for each (dofs, elements) array)
 _STAGE_STRIDE = 4  # cold starts every 4th frame of a batch, then warm starts from 2, then 1 frame back
-# first trial steps of the batched dual line search: 0.9 … 0.1, then 1e-2 … 1e-15 ...
+# first trial steps of the dual line search: 0.9 … 0.1, then 1e-2 … 1e-15 ...
 _LINE_GRID = np.concatenate([np.linspace(0.9, 0.1, 9), 10.0 ** -np.arange(2.0, 16.0)])
-_LINE_LINEAR = 9  # its points down to 0.1, enough when ψ'(1) ≥ −_LINE_MILD ψ'(0)
-_LINE_MILD = 30.0
 _LINE_DECADES = 10.0 ** -np.arange(1.0, 14.0)  # below the smallest step tried, while ψ' < 0 there
 _LINE_POINTS = np.linspace(0.0, 1.0, 14)[1:-1]  # ... then these fractions of the bracket,
 _LINE_BRACKET = 0.1  # until it is this narrow (relative to its upper end)
@@ -374,11 +373,11 @@ def solve_static_optimization(
     kkt = np.zeros(frames)
     start = None
     for f0 in range(0, frames, _BATCH_FRAMES):
-        batch = _Batch(prob, R[f0:f0 + _BATCH_FRAMES], tau[f0:f0 + _BATCH_FRAMES])
-        size = len(batch.M)
+        batch = _Frames.scaled(prob, R[f0:f0 + _BATCH_FRAMES], tau[f0:f0 + _BATCH_FRAMES])
+        size = len(batch)
         exact = None
         if _BATCH and not _QP_CONFIRMS:
-            exact = _solve_batch(prob, batch, tol) if warm_start else _polish_batch(prob, batch, tol)
+            exact = _solve_batch(prob, batch, tol) if warm_start else _polish(prob, batch, tol)
         for i in range(size):
             sol = None if exact is None else _Solution(*(x[i] for x in exact))
             if sol is None or sol.kkt > tol:
@@ -387,7 +386,8 @@ def solve_static_optimization(
                     qp = _OsqpQP(prob, np.any(R != 0.0, axis=0).T) if solver == "osqp" else _ProxQP(prob)
                 if start is None or not warm_start:
                     start = prob.cold_start()
-                sqp, iters[f0 + i] = _solve_frame(prob, qp, batch.frame(i), start, tol, int(max_iter))
+                sqp, iters[f0 + i] = _solve_frame(prob, qp, batch.take(slice(i, i + 1)), start, tol,
+                                                   int(max_iter))
                 if sol is None or sqp.kkt <= sol.kkt:
                     sol = sqp
             acts[f0 + i] = sol.a
@@ -488,13 +488,29 @@ def _validate(moment_arms, tau, max_force, pcsa, activation_pairs):
     return R, tau, arrays["max_force"], arrays["pcsa"], pairs
 
 
-class _Frame:
-    """One frame in scaled form: Ê a + ρ̂ = b with Ê = (r∘UB)ᵀ/M, b = τ/M, ρ̂ = γλ."""
+class _Frames:
+    """Frames in scaled form, leading axis the frame: Ê a + ρ̂ = b with Ê = (r∘UB)ᵀ/M
+    (frames, dofs, elements), M (frames, dofs) the row scales, b = τ/M and ρ̂ = γλ,
+    γ = 1/(2 w M²). One frame is a :class:`_Frames` of length 1."""
 
     __slots__ = ("E", "M", "b", "gamma")
 
     def __init__(self, E, M, b, gamma):
         self.E, self.M, self.b, self.gamma = E, M, b, gamma
+
+    @classmethod
+    def scaled(cls, prob, R, tau):
+        """From moment arms R (frames, elements, dofs), m, and τ (frames, dofs), N·m."""
+        E = np.transpose(R, (0, 2, 1)) * prob.ub  # N·m per unit activation
+        M = np.maximum(np.abs(E).max(axis=2, initial=0.0), 1.0)
+        return cls(E / M[:, :, None], M, tau / M, 0.5 / (prob.w * M**2))
+
+    def __len__(self):
+        return len(self.M)
+
+    def take(self, idx):
+        """The frames ``idx`` (index array or slice)."""
+        return _Frames(self.E[idx], self.M[idx], self.b[idx], self.gamma[idx])
 
 
 class _Solution:
@@ -547,12 +563,6 @@ class _Problem:
             up = np.zeros((lev.size, n))
             up[np.arange(lev.size), self.parent[lev]] = 1.0
             self.scatter_up.append(up)
-        self.dof_index = np.arange(n_dofs)[:, None]
-
-    def frame(self, R_f, tau_f):
-        E = R_f.T * self.ub  # (dofs, elements), N·m per unit activation
-        M = np.maximum(np.abs(E).max(axis=1, initial=0.0), 1.0)
-        return _Frame(E / M[:, None], M, tau_f / M, 0.5 / (self.w * M**2))
 
     def cold_start(self):
         n, d = self.n, self.d
@@ -587,7 +597,8 @@ class _Problem:
 
 
 def _solve_frame(prob, qp, fd, start, tol, max_iter):
-    """SQP iterations for one frame; returns (best polished solution, QPs solved).
+    """SQP iterations for one frame ``fd`` (a :class:`_Frames` of length 1); returns (best polished
+    solution, QPs solved).
 
     The start's active pairs (the previous frame's, or none) are first polished on
     this frame's data; unless that fails badly, that point and its multipliers start
@@ -595,7 +606,11 @@ def _solve_frame(prob, qp, fd, start, tol, max_iter):
     when reserves are large.
     """
     n = prob.n
-    best = _polish(prob, fd, start.link_lo, start.link_hi, start.lam, tol)
+
+    def polish(link_lo, link_hi, lam):
+        return _Solution(*(x[0] for x in _polish(prob, fd, tol, link_lo[None], link_hi[None], lam[None])))
+
+    best = polish(start.link_lo, start.link_hi, start.lam)
     if best.kkt <= tol and not _QP_CONFIRMS:
         return best, 0  # a KKT point of the convex problem is its optimum: no QP needed
     # a poor polish (wrong links forcing reserves) would warm-start the QP with wrong multipliers
@@ -616,7 +631,7 @@ def _solve_frame(prob, qp, fd, start, tol, max_iter):
         link_lo, link_hi = prob.links_at(aq, _LINK_FACTOR * eps)
         if best.kkt <= tol and np.array_equal(link_lo, best.link_lo) and np.array_equal(link_hi, best.link_hi):
             break  # the QP confirms the active set already polished
-        cand = _polish(prob, fd, link_lo, link_hi, -yq[: prob.d], tol)
+        cand = polish(link_lo, link_hi, -yq[: prob.d])
         if cand.kkt < best.kkt:
             best = cand
         if best.kkt <= tol:
@@ -650,248 +665,8 @@ def _line_search(prob, a, s, da, ds):
     return float(np.clip(-k1 / (2.0 * k2), 0.0, 1.0)) if k2 > 0 else 1.0
 
 
-def _polish(prob, fd, link_lo, link_hi, lam, tol):
-    """Exact optimum with the linked pairs held as equalities, bounds re-identified.
-
-    A few primal-dual active-set rounds follow: links whose multiplier has the wrong
-    sign are released, violated pairs are linked, and the group problem is re-solved.
-    """
-    best = None
-    for _ in range(_POLISH_ROUNDS):
-        a, lam, group, v = _solve_linked(prob, fd, link_lo, link_hi, lam)
-        sol, wrong, viol_lo, viol_hi = _kkt(prob, fd, a, lam, link_lo, link_hi, group, v, tol)
-        if best is None or sol.kkt < best.kkt:
-            best = sol
-        if sol.kkt <= tol or not (wrong.any() or viol_lo.any() or viol_hi.any()):
-            break
-        link_lo = (link_lo & ~wrong) | viol_lo
-        link_hi = (link_hi & ~wrong) | (viol_hi & ~viol_lo)
-    return best
-
-
-def _solve_linked(prob, fd, link_lo, link_hi, lam0):
-    """Group problem: linked pairs make a_m = v_m·y_g (g the topmost linked ancestor).
-
-    Returns activations, λ (dual Newton), the group root of every element and v.
-    """
-    n, p = prob.n, prob.p
-    ratio = np.where(link_lo, prob.lo, prob.hi)
-    group = np.arange(n)
-    v = np.ones(n)
-    for lev in prob.levels_down:
-        linked = link_lo[lev] | link_hi[lev]
-        par = prob.parent[lev]
-        group[lev] = np.where(linked, group[par], lev)
-        v[lev] = np.where(linked, v[par] * ratio[lev], 1.0)
-    roots = np.flatnonzero(group == np.arange(n))
-    gid = np.empty(n, dtype=int)
-    gid[roots] = np.arange(roots.size)
-    g = gid[group]
-    G = roots.size
-    kappa = np.bincount(g, prob.c * v**p, G)
-    Eg = np.bincount((prob.dof_index * G + g).ravel(), (fd.E * v).ravel(), prob.d * G).reshape(prob.d, G)
-    vmax = np.zeros(G)
-    np.maximum.at(vmax, g, v)
-    ymax = 1.0 / vmax
-    lam, y, hn = _dual_newton(p, Eg, kappa, ymax, fd.b, fd.gamma, lam0)
-    if hn > _DUAL_TOL and np.any(lam0):
-        # from multipliers far too large (the previous frame needed large reserves)
-        # Newton comes down one kink at a time; from λ = 0 it climbs readily
-        lam_0, y_0, hn_0 = _dual_newton(p, Eg, kappa, ymax, fd.b, fd.gamma, np.zeros_like(lam0))
-        if hn_0 < hn:
-            lam, y = lam_0, y_0
-    return np.minimum(v * y[g], 1.0), lam, group, v
-
-
-def _group_response(p, kappa, ymax, z):
-    """Minimiser y of κ y^p − z·y over 0 ≤ y ≤ ymax, per group."""
-    if p == 3:
-        y = np.sqrt(np.maximum(z, 0.0) / (3.0 * kappa))
-    else:
-        y = np.maximum(z, 0.0) / (2.0 * kappa)
-    return np.minimum(y, ymax)
-
-
-def _dual_newton(p, Eg, kappa, ymax, b, gamma, lam, z=None, max_iter=_DUAL_MAX_ITER):
-    """Maximise the concave dual ψ(λ) = Σ_g min_y (κ y^p − z_g y) − ½Σγλ² + λ·b, z = Ẽᵀλ.
-
-    Semismooth Newton on ∇ψ = h(λ) = b − Ẽ y(z) − γλ (the moment rows; ρ̂ = γλ is the
-    reserve) with −∂h/∂λ = S = Ẽ diag(dy/dz) Ẽᵀ + diag(γ), positive definite thanks
-    to the reserves, and a line search on ψ along the step that only uses its slope
-    h·Δ (decreasing, ψ is concave). z is updated incrementally (z += t·ẼᵀΔ): when the
-    reserves are large λ ~ 2w·reserve is huge and z = Ẽᵀλ recomputed from λ would
-    lose the O(1) values of the groups balancing the remaining moment (``z``, when
-    given, is that incremental Ẽᵀλ). Returns λ, y and max |h|.
-    """
-    z = lam @ Eg if z is None else z
-    y = _group_response(p, kappa, ymax, z)
-    h = b - Eg @ y - gamma * lam
-    hn = np.abs(h).max()
-    for _ in range(max_iter):
-        if hn <= _DUAL_TOL:
-            break
-        free = (y > 0.0) & (y < ymax)
-        if p == 3:
-            D = free / (6.0 * kappa * np.maximum(y, 1e-12))
-        else:
-            D = free * (0.5 / kappa)
-        S = (Eg * D) @ Eg.T
-        S.flat[:: S.shape[0] + 1] += gamma
-        _, step, info = _dposv(S, h)
-        slope0 = h @ step
-        if info or not slope0 > 0.0:  # fall back on a scaled gradient step
-            step = h / S.diagonal()
-            slope0 = h @ step
-        dz = step @ Eg
-
-        def trial(t):
-            y_t = _group_response(p, kappa, ymax, z + t * dz)
-            h_t = b - Eg @ y_t - gamma * (lam + t * step)
-            return h_t @ step, y_t, h_t
-
-        t = 1.0
-        g_t, y_t, h_t = trial(t)
-        if g_t < -_SLOPE_ETA * slope0:
-            # regula falsi (Illinois) for ψ'(t) = 0 on [0, 1]
-            lo_t, lo_g, hi_t, hi_g, side = 0.0, slope0, 1.0, g_t, 0
-            for _ in range(_LINE_MAX_ITER):
-                t = (lo_t * hi_g - hi_t * lo_g) / (hi_g - lo_g)
-                g_t, y_t, h_t = trial(t)
-                if abs(g_t) <= _SLOPE_ETA * slope0:
-                    break
-                if g_t > 0.0:
-                    lo_t, lo_g = t, g_t
-                    hi_g *= 0.5 if side == 1 else 1.0
-                    side = 1
-                else:
-                    hi_t, hi_g = t, g_t
-                    lo_g *= 0.5 if side == -1 else 1.0
-                    side = -1
-        lam = lam + t * step
-        z = z + t * dz
-        y, h = y_t, h_t
-        hn = np.abs(h).max()
-    return lam, y, hn
-
-
-def _forest_pass(prob, resid, act_lo, act_hi):
-    """Carry element residuals to their references through active pair sides, leaves first.
-
-    A residual r ≥ 0 (cost falls as a_i falls) is carried by the lower side
-    a_i − lo·a_ref ≥ 0 with μ = r, r < 0 by the upper side hi·a_ref − a_i ≥ 0 with
-    μ = −r; the reference then receives lo·r or hi·r.
-    """
-    n = prob.n
-    resid = resid.copy()
-    mu_lo = np.zeros(n)
-    mu_hi = np.zeros(n)
-    for lev in prob.levels_up:
-        r = resid[lev]
-        use_lo = (r >= 0.0) & act_lo[lev]
-        use_hi = (r < 0.0) & act_hi[lev]
-        mu_lo[lev] = np.where(use_lo, r, 0.0)
-        mu_hi[lev] = np.where(use_hi, -r, 0.0)
-        resid[lev] = np.where(use_lo | use_hi, 0.0, r)
-        resid += np.bincount(prob.parent[lev], prob.lo * mu_lo[lev] - prob.hi * mu_hi[lev], n)
-    return resid, mu_lo, mu_hi
-
-
-def _kkt(prob, fd, a, lam, link_lo, link_hi, group, v, tol):
-    """KKT residual of the cubic problem at (a, λ), inequality multipliers recovered on the pair forest.
-
-    Stationarity ∇J(a) − Êᵀλ − Σ μ_k ∇g_k(a) = 0 with g_k ≥ 0 the active bounds
-    (a ≥ 0, 1 − a ≥ 0, Eq 5.16) and pair sides (Eq 5.19). Residuals travel to the
-    references (:func:`_forest_pass`); what a non-negative multiplier cannot carry
-    is the stationarity residual. Stationarity and complementarity are relative to
-    1 + max|λ| (λ grows as 2w·reserve when muscles are too weak).
-
-    Returns the solution and, for the active-set rounds of :func:`_polish`, the
-    links with a wrong-sign multiplier and the unlinked pairs violated (lo, hi),
-    as element masks.
-    """
-    n, E = prob.n, fd.E
-    at_u = a >= 1.0 - 1e-12
-    a = np.where(at_u, 1.0, a)
-    at_l = a <= 0.0
-    grad_res = prob.p * prob.c * a ** (prob.p - 1) - lam @ E
-    both_zero = np.zeros(n, dtype=bool)
-    viol_lo = np.zeros(n, dtype=bool)
-    viol_hi = np.zeros(n, dtype=bool)
-    prim = comp = 0.0
-    extra_u = np.zeros(n)
-    holders = np.zeros(n, dtype=bool)
-    if prob.k:
-        kids, refs = prob.kids, prob.refs
-        both_zero[kids] = at_l[kids] & at_l[refs]  # 0 ≤ a_i ≤ 0: both sides active
-        act_lo = link_lo | both_zero
-        act_hi = link_hi | both_zero
-        resid, mu_lo, mu_hi = _forest_pass(prob, grad_res, act_lo, act_hi)
-        # a group held at a = 1 by elements below a free root (degenerate: bound and pair
-        # both active): their bound multipliers take, in proportion to what they pass up,
-        # the share that the root cannot carry; then the residuals are carried again
-        stuck = (group == np.arange(n)) & ~at_u & ~at_l & (resid < 0.0)
-        holders = at_u & (mu_hi > 0.0) & stuck[group]
-        if holders.any():
-            carried = np.bincount(group[holders], v[holders] * mu_hi[holders], n)
-            share = np.minimum(1.0, -resid / np.where(carried > 0.0, carried, np.inf))
-            extra_u[holders] = share[group[holders]] * mu_hi[holders]
-            resid, mu_lo, mu_hi = _forest_pass(prob, grad_res + extra_u, act_lo, act_hi)
-        slack_lo = a[kids] - prob.lo * a[refs]
-        slack_hi = prob.hi * a[refs] - a[kids]
-        prim = max(0.0, -slack_lo.min(), -slack_hi.min())
-        viol_lo[kids] = slack_lo < -tol
-        viol_hi[kids] = slack_hi < -tol
-        comp = max(np.abs(mu_lo[kids] * slack_lo).max(), np.abs(mu_hi[kids] * slack_hi).max())
-        y_pairs = [-mu_lo[kids], mu_hi[kids]]
-    else:
-        resid = grad_res
-        y_pairs = []
-    mu_l = np.where(at_l, np.maximum(resid, 0.0), 0.0)
-    mu_u = np.where(at_u, np.maximum(-resid, 0.0), 0.0)
-    resid = resid - mu_l + mu_u
-    mu_u += extra_u
-    eq = fd.b - E @ a - fd.gamma * lam
-    prim = max(prim, np.abs(eq).max(initial=0.0), -a.min(), a.max() - 1.0)
-    scale = 1.0 + np.abs(lam).max(initial=0.0)
-    kkt = max(np.abs(resid).max() / scale, prim, comp / scale)
-    # links to release: well below tol, so frames with large reserves (large λ) do not
-    # stop on links whose multiplier has a small wrong sign in muscle terms
-    release = _RELEASE_FRACTION * tol * scale
-    wrong = (link_lo | link_hi) & ~both_zero & (np.abs(resid) > release)
-    wrong |= holders & (resid[group] < -release)  # the root still wants more: release the holders
-    # multipliers in the QP row layout (moment | pair lo | pair hi | bounds), OSQP signs
-    y = np.concatenate([-lam, *y_pairs, mu_u - mu_l])
-    s = fd.gamma * lam * fd.M * prob.sqrt_w  # QP reserve variable √w·reserve
-    sol = _Solution(a, lam, y, float(kkt), s, link_lo, link_hi)
-    return sol, wrong, viol_lo & ~link_lo, viol_hi & ~link_hi
-
-
-# ---------------------------------------------------------------------------------------------
-# Frames in batches: the polish of _polish / _solve_linked / _dual_newton / _kkt, vectorised over
-# the frames of a chunk (leading axis f). Same arithmetic, frame by frame, as the one-frame code.
-
-
-class _Batch:
-    """Frames f0:f1 in scaled form (leading axis: frame), as :class:`_Frame`."""
-
-    def __init__(self, prob, R, tau):
-        E = np.transpose(R, (0, 2, 1)) * prob.ub  # (frames, dofs, elements)
-        self.M = np.maximum(np.abs(E).max(axis=2, initial=0.0), 1.0)
-        self.E = E / self.M[:, :, None]
-        self.b = tau / self.M
-        self.gamma = 0.5 / (prob.w * self.M**2)
-
-    def frame(self, i):
-        return _Frame(self.E[i], self.M[i], self.b[i], self.gamma[i])
-
-    def take(self, idx):
-        out = _Batch.__new__(_Batch)
-        out.E, out.M, out.b, out.gamma = self.E[idx], self.M[idx], self.b[idx], self.gamma[idx]
-        return out
-
-
-def _solve_batch(prob, batch, tol):
-    """Polish of every frame of ``batch``, in stages that warm-start from solved frames.
+def _solve_batch(prob, frames, tol):
+    """:func:`_polish` of every frame of ``frames``, in stages that warm-start from solved frames.
 
     Frames 0, 4, 8, … (:data:`_STAGE_STRIDE`) start cold (no links, λ = 0); then
     frames 2, 6, … start from the active set and multipliers of the frame 2 before,
@@ -901,37 +676,43 @@ def _solve_batch(prob, batch, tol):
     carried over: from λ far too large the dual Newton comes down one kink at a time.
     Returns the fields of :class:`_Solution`, leading frame axis.
     """
-    F = len(batch.M)
-    frames = np.arange(F)
+    F = len(frames)
+    index = np.arange(F)
     out = None
     stages = [(_STAGE_STRIDE, 0)]
     while stages[-1][0] > 1:
         stages.append((stages[-1][0] // 2, stages[-1][0] // 2))
     for stride, back in stages[:1] + [(2 * b, b) for _, b in stages[1:]]:
-        idx = frames[frames % stride == back]
+        idx = index[index % stride == back]
         if not idx.size:
             continue
-        sub = batch.take(idx)
+        sub = frames.take(idx)
         if out is None:
-            res = _polish_batch(prob, sub, tol)
+            res = _polish(prob, sub, tol)
             out = [np.empty((F,) + x.shape[1:], x.dtype) for x in res]
         else:
             src = idx - back
             lam_src = out[1][src]
             lam_src = np.where(np.abs(lam_src).max(axis=1, keepdims=True) < _WARM_LAM, lam_src, 0.0)
-            res = _polish_batch(prob, sub, tol, out[5][src], out[6][src], lam_src)
+            res = _polish(prob, sub, tol, out[5][src], out[6][src], lam_src)
         for o, x in zip(out, res):
             o[idx] = x
     return out
 
 
-def _polish_batch(prob, batch, tol, link_lo=None, link_hi=None, lam=None):
-    """:func:`_polish` of every frame of ``batch`` from no links and λ = 0 (a cold start).
+def _polish(prob, frames, tol, link_lo=None, link_hi=None, lam=None):
+    """Exact optimum of every frame with the linked pairs held as equalities, bounds re-identified.
+
+    A few primal-dual active-set rounds follow, frame by frame: links whose
+    multiplier has the wrong sign are released, violated pairs are linked, and the
+    group problem is re-solved, until the frame meets ``tol`` or nothing changes.
+    ``link_lo``, ``link_hi`` (frames, elements) and ``lam`` (frames, dofs) are the
+    start; None: no links and λ = 0 (a cold start).
 
     Returns (a, λ, y, kkt, s, link_lo, link_hi) with a leading frame axis (the
-    fields of :class:`_Solution`), the best round of each frame as in :func:`_polish`.
+    fields of :class:`_Solution`), the best round of each frame.
     """
-    F = batch.E.shape[0]
+    F = len(frames)
     n, d = prob.n, prob.d
     link_lo = np.zeros((F, n), dtype=bool) if link_lo is None else link_lo.copy()
     link_hi = np.zeros((F, n), dtype=bool) if link_hi is None else link_hi.copy()
@@ -944,12 +725,11 @@ def _polish_batch(prob, batch, tol, link_lo=None, link_hi=None, lam=None):
     best_lo = np.zeros((F, n), dtype=bool)
     best_hi = np.zeros((F, n), dtype=bool)
     idx = np.arange(F)
-    E_i, b_i, g_i, M_i = batch.E, batch.b, batch.gamma, batch.M
+    fr = frames
     for _ in range(_POLISH_ROUNDS):
         lo_i, hi_i = link_lo[idx], link_hi[idx]
-        a, lam_i, group, v = _solve_linked_batch(prob, E_i, b_i, g_i, lo_i, hi_i, lam[idx])
-        a, y, kkt, s, wrong, viol_lo, viol_hi = _kkt_batch(prob, E_i, b_i, g_i, M_i, a, lam_i, lo_i, hi_i,
-                                                           group, v, tol)
+        a, lam_i, group, v = _solve_linked(prob, fr, lo_i, hi_i, lam[idx])
+        a, y, kkt, s, wrong, viol_lo, viol_hi = _kkt(prob, fr, a, lam_i, lo_i, hi_i, group, v, tol)
         better = kkt < best_kkt[idx]
         j = idx[better]
         best_a[j], best_lam[j], best_y[j], best_kkt[j] = a[better], lam_i[better], y[better], kkt[better]
@@ -963,13 +743,17 @@ def _polish_batch(prob, batch, tol, link_lo=None, link_hi=None, lam=None):
         idx = idx[go]
         link_lo[idx] = (lo_i & ~wrong) | viol_lo
         link_hi[idx] = (hi_i & ~wrong) | (viol_hi & ~viol_lo)
-        E_i, b_i, g_i, M_i = batch.E[idx], batch.b[idx], batch.gamma[idx], batch.M[idx]
+        fr = frames.take(idx)
     return best_a, best_lam, best_y, best_kkt, best_s, best_lo, best_hi
 
 
-def _solve_linked_batch(prob, E, b, gamma, link_lo, link_hi, lam0):
-    """:func:`_solve_linked` per frame (leading frame axis); returns a, λ, group root and v per element."""
-    F = E.shape[0]
+def _solve_linked(prob, frames, link_lo, link_hi, lam0):
+    """Group problem of every frame: linked pairs make a_m = v_m·y_g (g the topmost linked ancestor).
+
+    Returns activations (frames, elements), λ (frames, dofs; :func:`_dual_newton`),
+    the group root of every element and v (frames, elements).
+    """
+    F = len(frames)
     n, p, d = prob.n, prob.p, prob.d
     ratio = np.where(link_lo, prob.lo, prob.hi)
     group = np.broadcast_to(np.arange(n), (F, n)).copy()
@@ -992,56 +776,62 @@ def _solve_linked_batch(prob, E, b, gamma, link_lo, link_hi, lam0):
     kappa = np.where(valid, kappa, 1.0)  # padding columns: no group, y = 0
     ymax = np.where(valid, 1.0 / np.where(valid, vmax.reshape(F, G), 1.0), 0.0)
     cells = (col[:, None, :] + G * np.arange(F * d).reshape(F, d, 1)).ravel()
-    Eg = np.bincount(cells, (E * v[:, None, :]).ravel(), F * d * G).reshape(F, d, G)
-    lam, y, hn = _dual_newton_batch(p, Eg, kappa, ymax, b, gamma, lam0)
+    Eg = np.bincount(cells, (frames.E * v[:, None, :]).ravel(), F * d * G).reshape(F, d, G)
+    b, gamma = frames.b, frames.gamma
+    lam, y, hn = _dual_newton(p, Eg, kappa, ymax, b, gamma, lam0)
     retry = np.flatnonzero((hn > _DUAL_TOL) & np.any(lam0 != 0.0, axis=1))
     if retry.size:
-        lam_0, y_0, hn_0 = _dual_newton_batch(p, Eg[retry], kappa[retry], ymax[retry], b[retry], gamma[retry],
-                                              np.zeros((retry.size, d)))
+        # from multipliers far too large (the previous frame needed large reserves)
+        # Newton comes down one kink at a time; from λ = 0 it climbs readily
+        lam_0, y_0, hn_0 = _dual_newton(p, Eg[retry], kappa[retry], ymax[retry], b[retry], gamma[retry],
+                                        np.zeros((retry.size, d)))
         take = hn_0 < hn[retry]
         lam[retry[take]], y[retry[take]] = lam_0[take], y_0[take]
     return np.minimum(v * np.take_along_axis(y, col, axis=1), 1.0), lam, group, v
 
 
-def _dual_newton_batch(p, Eg, kappa, ymax, b, gamma, lam):
-    """:func:`_dual_newton` per frame (Eg: (frames, dofs, groups)); iterations stop frame by frame.
+def _dual_newton(p, Eg, kappa, ymax, b, gamma, lam):
+    """Maximise, per frame, the concave dual ψ(λ) = Σ_g min_y (κ y^p − z_g y) − ½Σγλ² + λ·b, z = Ẽᵀλ.
 
-    The working arrays hold the frames still iterating; they are packed (and the
-    finished frames written out) only when some frame finishes.
+    Semismooth Newton on ∇ψ = h(λ) = b − Ẽ y(z) − γλ (the moment rows; ρ̂ = γλ is the
+    reserve) with −∂h/∂λ = S = Ẽ diag(dy/dz) Ẽᵀ + diag(γ), positive definite thanks
+    to the reserves, and a line search on ψ along the step that only uses its slope
+    h·Δ (decreasing, ψ is concave; :func:`_line_search_dual`). z is updated
+    incrementally (z += t·ẼᵀΔ): when the reserves are large λ ~ 2w·reserve is huge
+    and z = Ẽᵀλ recomputed from λ would lose the O(1) values of the groups balancing
+    the remaining moment.
+
+    Arrays have a leading frame axis (Eg: (frames, dofs, groups); kappa, ymax:
+    (frames, groups); b, gamma, lam: (frames, dofs)); iterations stop frame by
+    frame, at max |h| ≤ :data:`_DUAL_TOL`. The working arrays hold the frames still
+    iterating; they are packed (and the finished frames written out) only when some
+    frame finishes. Returns λ, y and max |h| per frame.
     """
     F, d = b.shape
     lam = lam.copy()
-    z = np.einsum("fd,fdn->fn", lam, Eg)
-    y = _group_response(p, kappa, ymax, z)
-    h = b - np.einsum("fdn,fn->fd", Eg, y) - gamma * lam
+    inv, cap = 1.0 / (p * kappa), (ymax * ymax if p == 3 else ymax)  # for _group_response
+    z = (lam[:, None, :] @ Eg)[:, 0]
+    y = _group_response(p, z * inv, cap)
+    h = b - (Eg @ y[:, :, None])[:, :, 0] - gamma * lam
     hn = np.abs(h).max(axis=1)
     diag = np.arange(d)
     idx = np.arange(F)  # frames of the working rows
-    Ea, ka, ym, ba, ga, la, za, ya, ha, hna = Eg, kappa, ymax, b, gamma, lam.copy(), z, y.copy(), h, hn.copy()
-    iv, cp = 1.0 / (p * kappa), (ymax * ymax if p == 3 else ymax)  # for _response_batch
-    for it in range(_DUAL_MAX_ITER):
+    Ea, ym, ba, ga, la, za, ya, ha, hna, iv, cp = Eg, ymax, b, gamma, lam.copy(), z, y.copy(), h, hn.copy(), inv, cap
+    for _ in range(_DUAL_MAX_ITER):
         done = hna <= _DUAL_TOL
         if done.any():
             lam[idx[done]], y[idx[done]], hn[idx[done]] = la[done], ya[done], hna[done]
             go = ~done
-            if not go.any():
-                idx = idx[go]
-                break
             idx = idx[go]
-            Ea, ka, ym, ba, ga, la, za, ya, ha, hna, iv, cp = (
-                x[go] for x in (Ea, ka, ym, ba, ga, la, za, ya, ha, hna, iv, cp))
-        if idx.size <= _DUAL_TAIL < F:
-            # the last few frames go on one at a time (cheaper than batched steps of one)
-            for j, i in enumerate(idx):
-                la[j], ya[j], hna[j] = _dual_newton(p, Ea[j], ka[j], ym[j], ba[j], ga[j], la[j], za[j],
-                                                    _DUAL_MAX_ITER - it)
-            break
+            if not idx.size:
+                break
+            Ea, ym, ba, ga, la, za, ya, ha, hna, iv, cp = (x[go] for x in (Ea, ym, ba, ga, la, za, ya, ha, hna, iv, cp))
         free = (ya > 0.0) & (ya < ym)
         if p == 3:
             D = free * iv / (2.0 * np.maximum(ya, 1e-12))  # 1 / (6 κ y)
         else:
             D = free * iv  # 1 / (2 κ)
-        S = np.einsum("fdn,fen->fde", Ea * D[:, None, :], Ea)
+        S = (Ea * D[:, None, :]) @ Ea.transpose(0, 2, 1)
         S[:, diag, diag] += ga
         step = _spd_solve(S, ha)
         slope0 = np.einsum("fd,fd->f", ha, step)
@@ -1049,43 +839,49 @@ def _dual_newton_batch(p, Eg, kappa, ymax, b, gamma, lam):
         if bad.any():  # fall back on a scaled gradient step
             step[bad] = ha[bad] / S[bad][:, diag, diag]
             slope0[bad] = np.einsum("fd,fd->f", ha[bad], step[bad])
-        dz = np.einsum("fd,fdn->fn", step, Ea)
+        dz = (step[:, None, :] @ Ea)[:, 0]
         t = np.ones(idx.size)
-        g_t, y_t, h_t = _trial_batch(p, Ea, iv, cp, ba, ga, la, za, step, dz, t)
+        g_t, y_t, h_t = _dual_trial(p, Ea, iv, cp, ba, ga, la, za, step, dz, t)
         r = np.flatnonzero(g_t < -_SLOPE_ETA * slope0)
         if r.size:
-            t[r] = _line_search_batch(p, iv[r], cp[r], ba[r], ga[r], la[r], za[r], step[r], dz[r], slope0[r],
-                                      g_t[r])
-            g_t[r], y_t[r], h_t[r] = _trial_batch(p, Ea[r], iv[r], cp[r], ba[r], ga[r], la[r], za[r], step[r], dz[r],
-                                                  t[r])
+            t[r] = _line_search_dual(p, iv[r], cp[r], ba[r], ga[r], la[r], za[r], step[r], dz[r], slope0[r], g_t[r])
+            g_t[r], y_t[r], h_t[r] = _dual_trial(p, Ea[r], iv[r], cp[r], ba[r], ga[r], la[r], za[r], step[r], dz[r],
+                                                 t[r])
         la = la + t[:, None] * step
         za = za + t[:, None] * dz
         ya, ha = y_t, h_t
         hna = np.abs(h_t).max(axis=1)
-    if idx.size:  # not converged within the iterations (or finished one at a time)
+    if idx.size:  # not converged within the iterations
         lam[idx], y[idx], hn[idx] = la, ya, hna
     return lam, y, hn
 
 
-def _line_search_batch(p, inv, cap, b, gamma, lam, z, step, dz, slope0, g1):
+def _line_search_dual(p, inv, cap, b, gamma, lam, z, step, dz, slope0, g1):
     """Step t in (0, 1) with |ψ'(t)| ≤ η ψ'(0) per frame, where ψ'(1) = g1 < −η ψ'(0) (the full step overshoots).
 
     ψ'(t) = h(t)·Δ = c0 − c1·t − dz·y(z + t·dz) decreases (ψ is concave). It is
     evaluated on :data:`_LINE_GRID` first (0.9 … 0.1, then geometric down to 1e-15:
-    steps from multipliers of large reserves overshoot by orders of magnitude; 0.9 …
-    0.1 only where the overshoot is mild), then
+    steps from multipliers of large reserves overshoot by orders of magnitude, and
+    where many groups switch on near t = 0 a step far below the secant's is needed
+    even when ψ'(1) is not much below −ψ'(0)), then
     on :data:`_LINE_POINTS` of the bracket found plus its regula-falsi point, until a
     point qualifies (the one of smallest |ψ'| is taken) or the bracket is narrower than
-    :data:`_LINE_BRACKET` (its lower end is taken: ψ still rises there, and the
-    maximiser of ψ on the line is within the bracket).
+    :data:`_LINE_BRACKET`. The maximiser of ψ on the line is then within the bracket,
+    at a group's switching point, where √ makes ψ' drop too steeply for |ψ'| ever to
+    come under the bound; the upper end is taken, past the switch: the group is
+    then on, and the next Newton step sees it. (The lower end leaves it off, the
+    next step is the same degenerate one, and Newton stalls: frames of the
+    synthetic 161-element problems of ``tests/test_optimization.py`` did.)
     """
     c0 = np.einsum("fd,fd->f", b - gamma * lam, step)
     c1 = np.einsum("fd,fd->f", gamma * step, step)
     bound = _SLOPE_ETA * slope0
 
+    u, du = z * inv, dz * inv  # y(t) = response of u + t·du
+
     def slope(i, tt):  # ψ' of frames i at steps tt (frames, points)
-        y = _response_batch(p, inv[i, None, :], cap[i, None, :], z[i, None, :] + tt[:, :, None] * dz[i, None, :])
-        return c0[i, None] - c1[i, None] * tt - np.einsum("fn,ftn->ft", dz[i], y)
+        y = _group_response(p, u[i, None, :] + tt[:, :, None] * du[i, None, :], cap[i, None, :])
+        return c0[i, None] - c1[i, None] * tt - (y @ dz[i, :, None])[:, :, 0]
 
     F = slope0.size
     t = np.zeros(F)
@@ -1114,19 +910,14 @@ def _line_search_batch(p, inv, cap, b, gamma, lam, z, step, dz, slope0, g1):
         lo_t[todo[up]], lo_g[todo[up]] = tt[k, ip][up], gg[k, ip][up]
         dn = ~pos[k, ineg] & (tt[k, ineg] < hi_t[todo])
         hi_t[todo[dn]], hi_g[todo[dn]] = tt[k, ineg][dn], gg[k, ineg][dn]
-        # a bracket this narrow holds the maximiser of ψ on the line (near a group's
-        # switching point, where √ makes ψ' steep, |ψ'| may never come under the bound)
+        # a bracket this narrow holds the maximiser of ψ on the line (at a group's
+        # switching point, where √ makes ψ' steep, |ψ'| may never come under the bound):
+        # its upper end, past the switch (docstring)
         narrow = ~found & (hi_t[todo] - lo_t[todo] <= _LINE_BRACKET * hi_t[todo]) & (lo_t[todo] > 0.0)
-        t[todo[narrow]] = lo_t[todo[narrow]]
+        t[todo[narrow]] = hi_t[todo[narrow]]
         return todo[~(found | narrow)]
 
-    # a mild overshoot (ψ'(1) ≥ −30 ψ'(0): the secant puts the step above ~0.03) needs no small steps
-    mild = g1 >= -_LINE_MILD * slope0
-    todo = []
-    for rows, grid in ((np.flatnonzero(mild), _LINE_GRID[:_LINE_LINEAR]), (np.flatnonzero(~mild), _LINE_GRID)):
-        if rows.size:
-            todo.append(update(rows, np.broadcast_to(grid, (rows.size, grid.size)), grid.size == _LINE_GRID.size))
-    todo = np.concatenate(todo)
+    todo = update(np.arange(F), np.broadcast_to(_LINE_GRID, (F, _LINE_GRID.size)), True)
     for _ in range(_LINE_MAX_ITER - 1):
         if not todo.size:
             break
@@ -1147,15 +938,18 @@ def _line_search_batch(p, inv, cap, b, gamma, lam, z, step, dz, slope0, g1):
     return np.where(t > 0.0, t, lo_t)
 
 
-def _response_batch(p, inv, cap, z):
-    """:func:`_group_response` from inv = 1/(p κ) and cap = ymax^(p−1): y = clip(z·inv, 0, cap)^(1/(p−1))."""
-    y = np.clip(z * inv, 0.0, cap)
-    return np.sqrt(y, out=y) if p == 3 else y
+def _group_response(p, u, cap):
+    """Minimiser y of κ y^p − z·y over 0 ≤ y ≤ ymax, per group, from u = z/(p κ) and cap = ymax^(p−1):
+    y = clip(u, 0, cap)^(1/(p−1)), written over u."""
+    np.maximum(u, 0.0, out=u)
+    np.minimum(u, cap, out=u)
+    return np.sqrt(u, out=u) if p == 3 else u
 
 
-def _trial_batch(p, Eg, inv, cap, b, gamma, lam, z, step, dz, t):
-    y_t = _response_batch(p, inv, cap, z + t[:, None] * dz)
-    h_t = b - np.einsum("fdn,fn->fd", Eg, y_t) - gamma * (lam + t[:, None] * step)
+def _dual_trial(p, Eg, inv, cap, b, gamma, lam, z, step, dz, t):
+    """ψ'(t) = h(t)·Δ, y(t) and h(t) at the steps t (frames,) along Δ = ``step`` (:func:`_dual_newton`)."""
+    y_t = _group_response(p, (z + t[:, None] * dz) * inv, cap)
+    h_t = b - (Eg @ y_t[:, :, None])[:, :, 0] - gamma * (lam + t[:, None] * step)
     return np.einsum("fd,fd->f", h_t, step), y_t, h_t
 
 
@@ -1172,8 +966,13 @@ def _spd_solve(S, h):
         return out
 
 
-def _forest_pass_batch(prob, resid, act_lo, act_hi):
-    """:func:`_forest_pass` per frame (leading frame axis)."""
+def _forest_pass(prob, resid, act_lo, act_hi):
+    """Carry element residuals (frames, elements) to their references through active pair sides, leaves first.
+
+    A residual r ≥ 0 (cost falls as a_i falls) is carried by the lower side
+    a_i − lo·a_ref ≥ 0 with μ = r, r < 0 by the upper side hi·a_ref − a_i ≥ 0 with
+    μ = −r; the reference then receives lo·r or hi·r.
+    """
     resid = resid.copy()
     mu_lo = np.zeros_like(resid)
     mu_hi = np.zeros_like(resid)
@@ -1190,14 +989,28 @@ def _forest_pass_batch(prob, resid, act_lo, act_hi):
     return resid, mu_lo, mu_hi
 
 
-def _kkt_batch(prob, E, b, gamma, M, a, lam, link_lo, link_hi, group, v, tol):
-    """:func:`_kkt` per frame; returns (a, y, kkt, s, wrong, viol_lo, viol_hi) with a leading frame axis."""
+def _kkt(prob, frames, a, lam, link_lo, link_hi, group, v, tol):
+    """KKT residual of the cubic problem at (a, λ) per frame, inequality multipliers recovered on the pair forest.
+
+    Stationarity ∇J(a) − Êᵀλ − Σ μ_k ∇g_k(a) = 0 with g_k ≥ 0 the active bounds
+    (a ≥ 0, 1 − a ≥ 0, Eq 5.16) and pair sides (Eq 5.19). Residuals travel to the
+    references (:func:`_forest_pass`); what a non-negative multiplier cannot carry
+    is the stationarity residual. Stationarity and complementarity are relative to
+    1 + max|λ| (λ grows as 2w·reserve when muscles are too weak).
+
+    Returns, with a leading frame axis, a (at the upper bound where within 1e-12),
+    the multipliers y in the QP row layout (moment | pair lo | pair hi | bounds,
+    OSQP signs), the KKT residual, the QP reserve variable s = √w·reserve and, for
+    the active-set rounds of :func:`_polish`, the links with a wrong-sign multiplier
+    and the unlinked pairs violated (lo, hi), as element masks.
+    """
+    E, b, gamma, M = frames.E, frames.b, frames.gamma, frames.M
     F = a.shape[0]
     n = prob.n
     at_u = a >= 1.0 - 1e-12
     a = np.where(at_u, 1.0, a)
     at_l = a <= 0.0
-    grad_res = prob.p * prob.c * a ** (prob.p - 1) - np.einsum("fd,fdn->fn", lam, E)
+    grad_res = prob.p * prob.c * a ** (prob.p - 1) - (lam[:, None, :] @ E)[:, 0]
     both_zero = np.zeros((F, n), dtype=bool)
     viol_lo = np.zeros((F, n), dtype=bool)
     viol_hi = np.zeros((F, n), dtype=bool)
@@ -1210,7 +1023,7 @@ def _kkt_batch(prob, E, b, gamma, M, a, lam, link_lo, link_hi, group, v, tol):
         both_zero[:, kids] = at_l[:, kids] & at_l[:, refs]
         act_lo = link_lo | both_zero
         act_hi = link_hi | both_zero
-        resid, mu_lo, mu_hi = _forest_pass_batch(prob, grad_res, act_lo, act_hi)
+        resid, mu_lo, mu_hi = _forest_pass(prob, grad_res, act_lo, act_hi)
         root = group == np.arange(n)
         stuck = root & ~at_u & ~at_l & (resid < 0.0)
         holders = at_u & (mu_hi > 0.0) & np.take_along_axis(stuck, group, axis=1)
@@ -1219,7 +1032,7 @@ def _kkt_batch(prob, E, b, gamma, M, a, lam, link_lo, link_hi, group, v, tol):
             carried = np.bincount(flat, (v * mu_hi)[holders], F * n).reshape(F, n)
             share = np.minimum(1.0, -resid / np.where(carried > 0.0, carried, np.inf))
             extra_u[holders] = np.take_along_axis(share, group, axis=1)[holders] * mu_hi[holders]
-            resid, mu_lo, mu_hi = _forest_pass_batch(prob, grad_res + extra_u, act_lo, act_hi)
+            resid, mu_lo, mu_hi = _forest_pass(prob, grad_res + extra_u, act_lo, act_hi)
         slack_lo = a[:, kids] - prob.lo * a[:, refs]
         slack_hi = prob.hi * a[:, refs] - a[:, kids]
         prim = np.maximum(0.0, np.maximum(-slack_lo.min(axis=1), -slack_hi.min(axis=1)))
@@ -1234,7 +1047,7 @@ def _kkt_batch(prob, E, b, gamma, M, a, lam, link_lo, link_hi, group, v, tol):
     mu_u = np.where(at_u, np.maximum(-resid, 0.0), 0.0)
     resid = resid - mu_l + mu_u
     mu_u += extra_u
-    eq = b - np.einsum("fdn,fn->fd", E, a) - gamma * lam
+    eq = b - (E @ a[:, :, None])[:, :, 0] - gamma * lam
     prim = np.maximum.reduce([prim, np.abs(eq).max(axis=1, initial=0.0), -a.min(axis=1), a.max(axis=1) - 1.0])
     scale = 1.0 + np.abs(lam).max(axis=1, initial=0.0)
     kkt = np.maximum.reduce([np.abs(resid).max(axis=1) / scale, prim, comp / scale])
@@ -1281,13 +1094,14 @@ class _OsqpQP:
                           eps_prim_inf=1e-15, eps_dual_inf=1e-15)
 
     def solve(self, P, q, fd, x0, y0, eps):
-        """Solve with diagonal Hessian P and linear term q (both over [a, s]); returns x and y."""
+        """Solve frame ``fd`` (a :class:`_Frames` of length 1) with diagonal Hessian P and linear term q
+        (both over [a, s]); returns x and y."""
         d = self.prob.d
         if fd is not self._frame:
             self._frame = fd
-            self.l[:d] = fd.b
-            self.u[:d] = fd.b
-            Ax = np.concatenate([fd.E.ravel()[self._e_flat], 1.0 / (self.prob.sqrt_w * fd.M)])
+            self.l[:d] = fd.b[0]
+            self.u[:d] = fd.b[0]
+            Ax = np.concatenate([fd.E[0].ravel()[self._e_flat], 1.0 / (self.prob.sqrt_w * fd.M[0])])
             self.solver.update(q=q, l=self.l, u=self.u, Px=P, Ax=Ax, Ax_idx=self._a_idx)
         else:
             self.solver.update(q=q, Px=P)
@@ -1330,14 +1144,15 @@ class _ProxQP:
         self._frame = None
 
     def solve(self, P, q, fd, x0, y0, eps):
-        """Solve with diagonal Hessian P and linear term q (both over [a, s]); returns x and y."""
+        """Solve frame ``fd`` (a :class:`_Frames` of length 1) with diagonal Hessian P and linear term q
+        (both over [a, s]); returns x and y."""
         d, n, k = self.prob.d, self.prob.n, self.prob.k
         self.H.flat[:: n + d + 1] = P
         if fd is not self._frame:
             self._frame = fd
-            self.A[:, :n] = fd.E
-            self.A[np.arange(d), n + np.arange(d)] = 1.0 / (self.prob.sqrt_w * fd.M)
-            self.qp.update(H=self.H, g=q, A=self.A, b=fd.b)
+            self.A[:, :n] = fd.E[0]
+            self.A[np.arange(d), n + np.arange(d)] = 1.0 / (self.prob.sqrt_w * fd.M[0])
+            self.qp.update(H=self.H, g=q, A=self.A, b=fd.b[0])
         else:
             self.qp.update(H=self.H, g=q)
         self.qp.settings.eps_abs = eps
