@@ -158,8 +158,12 @@ def static_optimization(
         thesis) or a tuple of rotations. Translations and unbalanced rotations are carried by the joint.
     exponent : 3 (Eq 5.15) or 2.
     partition_constraints : impose the 105 + 1 activation pairs of Eq 5.19.
-    moment_arms_m : (frames, elements, nv) moment arms of q if already computed
-        (:func:`hkf.muscles.moment_arms`), e.g. shared by two contact conditions.
+    moment_arms_m : moment arms of q if already computed, e.g. shared by two
+        contact conditions, m: (frames, elements, nv) of every velocity coordinate
+        (:func:`hkf.muscles.moment_arms`), or (frames, elements, len(balanced)) of
+        the balanced coordinates in their order
+        (``muscle_geometry(model, q, coordinates=...).moment_arms(model, balanced)``),
+        used as it is. Without it only the balanced columns are computed.
     solver : "osqp" or "proxqp"; other keyword arguments go to
         :func:`~hkf.optimization.solve_static_optimization` (tol, max_iter,
         reserve_weight, reserve_threshold_nm, reserve_fraction, ...).
@@ -169,8 +173,17 @@ def static_optimization(
     tau = np.atleast_2d(np.asarray(tau, float))
     if tau.shape[1] != model.pin_model.nv:
         raise ValueError(f"tau must have shape (frames, {model.pin_model.nv}), got {tau.shape}")
+    nv = model.pin_model.nv
+    if moment_arms_m is None:
+        arms = compute_moment_arms(model, q, coordinates=balanced)
+    else:
+        arms = np.asarray(moment_arms_m, float)
+        if arms.ndim != 3 or arms.shape[2] not in (nv, len(balanced)):
+            raise ValueError(f"moment_arms_m must have shape (frames, elements, {nv}) or (frames, elements, "
+                             f"{len(balanced)}) for the balanced {balanced}, got {arms.shape}")
+        if arms.shape[2] == nv:
+            arms = arms[:, :, [model.v_index[c] for c in balanced]]
     cols = [model.v_index[c] for c in balanced]
-    arms = (compute_moment_arms(model, q) if moment_arms_m is None else np.asarray(moment_arms_m))[:, :, cols]
     if len(arms) != len(tau):
         raise ValueError(f"q has {len(arms)} frames, tau {len(tau)}")
     m = model.muscles

@@ -317,39 +317,83 @@ GEOMETRY_CHUNK_FRAMES = 256
 class Geometry:
     """Muscle geometry of a motion, from one forward-kinematics pass of the path points.
 
-    Shapes: F frames, n elements, nv = 19 velocity coordinates.
+    Shapes: F frames, n elements, c moment-arm columns (nv = 19, or the
+    coordinates asked for), k elements that cross the knee.
 
     Attributes
     ----------
     lengths_m : (F, n) musculotendon path lengths, m.
-    moment_arms_m : (F, n, nv) moment arms of :func:`moment_arms` (knee extensors
-        through the patellar tendon), m: generalized force per N of tension.
-    knee_point_m : (F, n, 3) where each knee-crossing element pulls the shank
-        (tibia frame, from the tibia origin), m; zero for elements that do not
-        cross the knee (:func:`knee_crossing_lines`).
-    knee_force_per_n : (F, n, 3) that pull per N of element tension, tibia frame (N/N).
+    moment_arms_m : (F, n, c) moment arms of :func:`moment_arms` (knee extensors
+        through the patellar tendon), m: generalized force per N of tension; column
+        k belongs to ``coordinates[k]``.
+    knee_point_m : (F, k, 3) where each knee-crossing element pulls the shank
+        (tibia frame, from the tibia origin), m (:func:`knee_crossing_lines`).
+    knee_force_per_n : (F, k, 3) that pull per N of element tension, tibia frame (N/N).
+    knee_elements : (k,) indices of the elements that cross the knee (the rows of the
+        two above; the other elements pull the shank with zero force).
+    coordinates : names of the moment-arm columns (``HkfModel.v_index`` keys), or
+        None for all nv velocity coordinates in Pinocchio's order (free flyer first).
     """
 
     lengths_m: np.ndarray
     moment_arms_m: np.ndarray
     knee_point_m: np.ndarray
     knee_force_per_n: np.ndarray
+    knee_elements: np.ndarray
+    coordinates: tuple | None = None
+
+    def moment_arms(self, model: HkfModel, coordinates) -> np.ndarray:
+        """(F, n, len(coordinates)) moment arms of the named coordinates (``model.v_index`` keys), m: the
+        stored array itself when they are its columns in order, else a copy of those columns. Raises
+        ValueError for a coordinate it does not hold."""
+        coordinates = tuple(coordinates)
+        if coordinates == self.coordinates:
+            return self.moment_arms_m
+        held = tuple(model.v_index) if self.coordinates is None else self.coordinates
+        missing = [c for c in coordinates if c not in held]
+        if missing:
+            raise ValueError(f"this geometry holds moment arms of {held}, not of {missing}")
+        cols = [model.v_index[c] for c in coordinates] if self.coordinates is None else \
+            [self.coordinates.index(c) for c in coordinates]
+        return self.moment_arms_m[:, :, cols]
 
 
-def muscle_geometry(model: HkfModel, q: np.ndarray, *, chunk_frames: int = GEOMETRY_CHUNK_FRAMES) -> Geometry:
+def muscle_geometry(model: HkfModel, q: np.ndarray, *, coordinates=None,
+                    chunk_frames: int = GEOMETRY_CHUNK_FRAMES) -> Geometry:
     """Lengths, moment arms and knee-crossing lines of every element at q (frames, 20) or (20,).
 
     One Pinocchio pass (placements and Jacobians of the four bodies) per frame,
-    evaluated ``chunk_frames`` frames at a time, so memory stays bounded for
-    long trials. What depends on the geometry only, computed once and shared
-    by both contact conditions of a trial (:func:`hkf.study.analyse_trial`).
+    evaluated ``chunk_frames`` frames at a time into arrays of the whole motion,
+    so that memory is what the result holds: ``coordinates`` (names of
+    ``model.v_index``, e.g. the balanced coordinates of static optimization)
+    keeps the moment arms of those columns only; None keeps all nv. What depends
+    on the geometry only, computed once and shared by both contact conditions of
+    a trial (:func:`hkf.study.analyse_trial`).
     """
     q = as_configurations(q)
     if chunk_frames < 1:
         raise ValueError(f"chunk_frames must be >= 1, got {chunk_frames}")
-    parts = [_geometry_chunk(model, q[i:i + chunk_frames], arms=True, lines=True)
-             for i in range(0, len(q), chunk_frames)]
-    return Geometry(*(np.concatenate(x) for x in zip(*parts)))
+    cols = _columns(model, coordinates)
+    knee = np.flatnonzero((model.paths.knee_cross_seg >= 0) | model.muscles.wraps_femoral_sphere)
+    F, n = len(q), model.muscles.n_elements
+    out = Geometry(np.empty((F, n)), np.empty((F, n, len(cols))), np.empty((F, knee.size, 3)),
+                   np.empty((F, knee.size, 3)), knee, None if coordinates is None else tuple(coordinates))
+    for i in range(0, F, chunk_frames):
+        lengths, arms, point, force = _geometry_chunk(model, q[i:i + chunk_frames], arms=True, lines=True)
+        part = slice(i, i + chunk_frames)
+        out.lengths_m[part], out.moment_arms_m[part] = lengths, arms[:, :, cols]
+        out.knee_point_m[part], out.knee_force_per_n[part] = point[:, knee], force[:, knee]
+    return out
+
+
+def _columns(model: HkfModel, coordinates):
+    """Velocity indices of the named coordinates (all nv for None)."""
+    if coordinates is None:
+        return np.arange(model.pin_model.nv)
+    unknown = [c for c in coordinates if c not in model.v_index]
+    if unknown:
+        raise ValueError(f"unknown coordinates {unknown}; known: {', '.join(model.v_index)}")
+    return np.array([model.v_index[c] for c in coordinates], dtype=int)
 
 
 def element_lengths(model: HkfModel, q: np.ndarray) -> np.ndarray:
@@ -359,7 +403,7 @@ def element_lengths(model: HkfModel, q: np.ndarray) -> np.ndarray:
                            for i in range(0, len(q), GEOMETRY_CHUNK_FRAMES)])
 
 
-def moment_arms(model: HkfModel, q: np.ndarray) -> np.ndarray:
+def moment_arms(model: HkfModel, q: np.ndarray, coordinates=None) -> np.ndarray:
     """Moment arms (frames, elements, nv) in m: generalized force per N of tension.
 
     r = −∂l/∂v, exact, for every element and coordinate except the knee
@@ -376,8 +420,10 @@ def moment_arms(model: HkfModel, q: np.ndarray) -> np.ndarray:
     ----------
     model : HkfModel
     q : (frames, 20) or (20,) configurations.
+    coordinates : names of ``model.v_index`` to return the columns of, in that
+        order (frames, elements, len(coordinates)); None: all nv.
     """
-    return _chunked_arms(model, q, through_tendon=True)
+    return _chunked_arms(model, q, through_tendon=True, coordinates=coordinates)
 
 
 def path_moment_arms(model: HkfModel, q: np.ndarray) -> np.ndarray:
@@ -407,17 +453,24 @@ def knee_crossing_lines(model: HkfModel, q: np.ndarray) -> tuple[np.ndarray, np.
     point_m (frames, elements, 3), force (frames, elements, 3): in the tibia
     frame, points relative to the tibia origin (m), forces per N of element
     tension (N/N); :attr:`Geometry.knee_point_m` and :attr:`Geometry.knee_force_per_n`
-    of :func:`muscle_geometry`.
+    of :func:`muscle_geometry` spread over all elements (zero where
+    :attr:`Geometry.knee_elements` has none).
     """
-    geometry = muscle_geometry(model, q)
-    return geometry.knee_point_m, geometry.knee_force_per_n
+    geometry = muscle_geometry(model, q, coordinates=())
+    shape = (len(geometry.lengths_m), model.muscles.n_elements, 3)
+    point, force = np.zeros(shape), np.zeros(shape)
+    point[:, geometry.knee_elements], force[:, geometry.knee_elements] = geometry.knee_point_m, geometry.knee_force_per_n
+    return point, force
 
 
-def _chunked_arms(model: HkfModel, q: np.ndarray, through_tendon: bool) -> np.ndarray:
+def _chunked_arms(model: HkfModel, q: np.ndarray, through_tendon: bool, coordinates=None) -> np.ndarray:
     q = as_configurations(q)
-    return np.concatenate([_geometry_chunk(model, q[i:i + GEOMETRY_CHUNK_FRAMES], arms=True,
-                                           through_tendon=through_tendon)[1]
-                           for i in range(0, len(q), GEOMETRY_CHUNK_FRAMES)])
+    cols = _columns(model, coordinates)
+    out = np.empty((len(q), model.muscles.n_elements, len(cols)))
+    for i in range(0, len(q), GEOMETRY_CHUNK_FRAMES):
+        out[i:i + GEOMETRY_CHUNK_FRAMES] = _geometry_chunk(model, q[i:i + GEOMETRY_CHUNK_FRAMES], arms=True,
+                                                           through_tendon=through_tendon)[1][:, :, cols]
+    return out
 
 
 def _geometry_chunk(model: HkfModel, q: np.ndarray, *, arms: bool = False, lines: bool = False,

@@ -25,7 +25,7 @@ from .io import TimeSeries, write_csv, write_sto
 from .model import HkfModel
 from .modeldata import number, read_table
 from .movements import Phases
-from .muscle_forces import MuscleForces, static_optimization
+from .muscle_forces import DEFAULT_BALANCED, MuscleForces, balanced_coordinates, static_optimization
 from .motion import Motion
 from .muscles import Geometry, muscle_geometry
 from .optimization import ReserveReport
@@ -61,7 +61,8 @@ class TrialResult:
     methods : how the motion was made (joint centres, filter, ...: ``ModelKinematics.methods``),
         written to the STO headers as ``hkf_<key>=...``.
     geometry : the motion's :class:`~hkf.muscles.Geometry` (both conditions used it; reuse it,
-        e.g. for :func:`hkf.uncertainty.contact_uncertainty`).
+        e.g. for :func:`hkf.uncertainty.contact_uncertainty`); its moment arms are those of
+        the balanced coordinates (``geometry.coordinates``).
     """
 
     name: str
@@ -112,7 +113,9 @@ def analyse_trial(
 
     q, v, a = motion.q, motion.v, motion.a
     step(f"moment arms and knee lines of {model.muscles.n_elements} elements, {len(q)} frames")
-    geometry = muscle_geometry(model, q)  # shared: contact changes the loads, not the geometry
+    # shared: contact changes the loads, not the geometry; moment arms of the balanced coordinates only
+    balanced = balanced_coordinates(optimization_options.get("balanced", DEFAULT_BALANCED))
+    geometry = muscle_geometry(model, q, coordinates=balanced)
     runs = {"no_contact": list(wrenches)}
     if contact_pairs:
         runs["contact"] = list(wrenches) + list(contact_pairs)
@@ -121,7 +124,7 @@ def analyse_trial(
         step(f"{condition}: inverse dynamics, static optimization, tibial force")
         loads = inverse_dynamics(model, q, v, a, wrenches=loads_in)
         forces = static_optimization(model, q, loads.tau, specific_tension_n_per_cm2=specific_tension_n_per_cm2,
-                                     moment_arms_m=geometry.moment_arms_m, **optimization_options)
+                                     moment_arms_m=geometry.moment_arms(model, balanced), **optimization_options)
         tibial = tibial_contact_force(model, q, loads, forces.forces_n, geometry=geometry)
         conditions[condition] = ConditionResult(condition, loads, forces, tibial)
         if not forces.solution.feasible.all():

@@ -24,7 +24,7 @@ import numpy as np
 from .dynamics import InverseDynamicsResult
 from .model import HkfModel
 from .coordinates import as_configurations
-from .muscles import Geometry, muscle_geometry
+from .muscles import GEOMETRY_CHUNK_FRAMES, Geometry, muscle_geometry
 
 
 #: Sign convention of every reported tibial force (headers, summaries, docs/validation.md).
@@ -96,12 +96,17 @@ def tibial_contact_force(
     if bad.size:
         raise ValueError(f"muscle_forces_n has non-finite values in frame(s) {bad[:10].tolist()}")
 
-    geometry = muscle_geometry(model, q) if geometry is None else geometry
-    point, force_per_n = geometry.knee_point_m, geometry.knee_force_per_n  # tibia frame
-    per_muscle = forces[:, :, None] * force_per_n  # (F, n, 3) force of each muscle on the shank
-    muscle_force = per_muscle.sum(1)
+    geometry = muscle_geometry(model, q, coordinates=()) if geometry is None else geometry
+    point, force_per_n = geometry.knee_point_m, geometry.knee_force_per_n  # tibia frame, knee-crossing elements
+    crossing = forces[:, geometry.knee_elements]  # the other elements do not pull the shank
+    muscle_force, muscle_moment = np.empty((F, 3)), np.empty((F, 3))
+    for i in range(0, F, GEOMETRY_CHUNK_FRAMES):  # bounded (chunk, k, 3) intermediates
+        part = slice(i, i + GEOMETRY_CHUNK_FRAMES)
+        per_muscle = crossing[part, :, None] * force_per_n[part]  # force of each muscle on the shank
+        muscle_force[part] = per_muscle.sum(1)
+        muscle_moment[part] = np.cross(point[part], per_muscle).sum(1)
     contact = knee_loads.knee.force - muscle_force
-    residual = knee_loads.knee.moment - np.cross(point, per_muscle).sum(1)
+    residual = knee_loads.knee.moment - muscle_moment
     bw = model.body_weight_n
     comp, ap, ml = -contact[:, 1], contact[:, 0], contact[:, 2]
     return TibialContactForce(

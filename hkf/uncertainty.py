@@ -31,7 +31,7 @@ import numpy as np
 
 from .contact import NormativeContact, load_contact_norms
 from .dynamics import inverse_dynamics
-from .muscle_forces import static_optimization
+from .muscle_forces import DEFAULT_BALANCED, balanced_coordinates, static_optimization
 from .muscles import muscle_geometry
 from .tibial import SHEAR_CONVENTION, tibial_contact_force
 
@@ -134,11 +134,14 @@ def contact_uncertainty(model, motion, *, wrenches: list, contact: NormativeCont
     wrenches : the external loads without contact (ground, knee–floor), lab frame.
     contact : the nominal normative contact (:func:`hkf.contact.normative_contact`).
     n_samples, seed, norms : draws (:func:`sample_normative_contacts`; ``norms`` defaults to Table 3-2).
-    geometry : :func:`hkf.muscles.muscle_geometry` of ``motion.q`` if already computed.
+    geometry : :func:`hkf.muscles.muscle_geometry` of ``motion.q`` if already computed (with the
+        moment arms of at least the balanced coordinates, e.g. ``TrialResult.geometry``).
     specific_tension_n_per_cm2, optimization_options : as for :func:`hkf.muscle_forces.static_optimization`.
     """
     q, v, a = motion.q, motion.v, motion.a
-    geometry = muscle_geometry(model, q) if geometry is None else geometry
+    balanced = balanced_coordinates(optimization_options.get("balanced", DEFAULT_BALANCED))
+    geometry = muscle_geometry(model, q, coordinates=balanced) if geometry is None else geometry
+    arms = geometry.moment_arms(model, balanced)
     contacts = sample_normative_contacts(contact, n_samples, seed=seed, norms=norms)
     knee = q[:, model.q_index["knee_flexion"]]
     # Frames below every draw's onset have no contact force: their loads and muscle forces are the
@@ -146,7 +149,7 @@ def contact_uncertainty(model, motion, *, wrenches: list, contact: NormativeCont
     touched = knee > min(c.onset_rad for c in contacts)
     options = dict(specific_tension_n_per_cm2=specific_tension_n_per_cm2, **optimization_options)
     base_loads = inverse_dynamics(model, q, v, a, wrenches=list(wrenches))
-    base = static_optimization(model, q, base_loads.tau, moment_arms_m=geometry.moment_arms_m, **options)
+    base = static_optimization(model, q, base_loads.tau, moment_arms_m=arms, **options)
     n = len(q)
     comp, ap, ml = (np.empty((n_samples, n)) for _ in range(3))
     reserve_frames = np.zeros(n_samples, int)
@@ -155,7 +158,7 @@ def contact_uncertainty(model, motion, *, wrenches: list, contact: NormativeCont
         forces_n, needs_reserve = base.forces_n.copy(), ~base.solution.feasible
         if touched.any():
             draw = static_optimization(model, q[touched], loads.tau[touched],
-                                       moment_arms_m=geometry.moment_arms_m[touched], **options)
+                                       moment_arms_m=arms[touched], **options)
             forces_n[touched], needs_reserve[touched] = draw.forces_n, ~draw.solution.feasible
         tibial = tibial_contact_force(model, q, loads, forces_n, geometry=geometry)
         comp[i], ap[i], ml[i] = tibial.compression_bw, tibial.ap_shear_bw, tibial.ml_shear_bw

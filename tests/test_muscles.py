@@ -254,7 +254,8 @@ def test_geometry_pass_does_not_depend_on_the_chunking(male):
     q = random_configurations(male, 11, seed=5)
     whole = muscle_geometry(male, q)
     assert whole.lengths_m.shape == (11, 161) and whole.moment_arms_m.shape == (11, 161, 19)
-    assert whole.knee_point_m.shape == whole.knee_force_per_n.shape == (11, 161, 3)
+    k = whole.knee_elements.size
+    assert 0 < k < 161 and whole.knee_point_m.shape == whole.knee_force_per_n.shape == (11, k, 3)
     for chunk in (1, 4):
         part = muscle_geometry(male, q, chunk_frames=chunk)
         for name in ("lengths_m", "moment_arms_m", "knee_point_m", "knee_force_per_n"):
@@ -263,3 +264,27 @@ def test_geometry_pass_does_not_depend_on_the_chunking(male):
     np.testing.assert_array_equal(whole.moment_arms_m, moment_arms(male, q))
     with pytest.raises(ValueError, match="chunk_frames"):
         muscle_geometry(male, q, chunk_frames=0)
+
+
+def test_geometry_keeps_the_columns_and_knee_lines_asked_for(male):
+    """coordinates= keeps those moment-arm columns, bit for bit those of the full pass; the knee
+    lines of the elements not in knee_elements are exactly zero in knee_crossing_lines."""
+    q = random_configurations(male, 7, seed=11)
+    whole = muscle_geometry(male, q)
+    names = ("knee_flexion", "hip_flexion", "ankle_adduction")
+    some = muscle_geometry(male, q, coordinates=names)
+    cols = [male.v_index[c] for c in names]
+    assert some.coordinates == names and some.moment_arms_m.shape == (7, 161, 3)
+    np.testing.assert_array_equal(some.moment_arms_m, whole.moment_arms_m[:, :, cols])
+    np.testing.assert_array_equal(some.moment_arms_m, moment_arms(male, q, coordinates=names))
+    assert some.moment_arms(male, names) is some.moment_arms_m  # no copy for its own columns
+    np.testing.assert_array_equal(some.moment_arms(male, names[1:]), whole.moment_arms(male, names[1:]))
+    with pytest.raises(ValueError, match="not of"):
+        some.moment_arms(male, ("hip_rotation",))
+    with pytest.raises(ValueError, match="unknown coordinates"):
+        muscle_geometry(male, q, coordinates=("knee",))
+    point, force = knee_crossing_lines(male, q)
+    others = np.setdiff1d(np.arange(161), whole.knee_elements)
+    assert not point[:, others].any() and not force[:, others].any()
+    assert (np.abs(force[:, whole.knee_elements]).sum(axis=2) > 0).all()
+    np.testing.assert_array_equal(force[:, whole.knee_elements], whole.knee_force_per_n)
