@@ -39,10 +39,12 @@ of this process (the best of ``--repeats`` runs where timed repeatedly):
 * scipy SLSQP (:func:`hkf.testing.slsqp_reference`, exact derivatives) on
   ``--slsqp-frames`` frames of each set only (tens of seconds per frame at 161
   elements) and the largest differences from ours;
-* OpenSim's StaticOptimization on the first 73 frames of the walk (its 54-muscle
-  Gait2354 model, its own moment arms and inverse dynamics) when the ``opensim``
-  package is importable; otherwise a line says it was skipped. That code path has
-  not been run here (no opensim in this environment).
+* OpenSim's StaticOptimization on the 73 frames of the walk's IK motion (0.4–1.6 s;
+  its 54-muscle Gait2354 model with reserve and residual actuators, its own moment
+  arms and inverse dynamics; :func:`opensim_static_optimization`) when the
+  ``opensim`` package is importable, otherwise a line says it was skipped; and
+  hkf's frames/s of the sets above (and SLSQP's) against it. Per frame, not on the
+  same frames: hkf solves the 151 marker frames, OpenSim the 73 IK frames.
 
 :func:`run_benchmark` takes plain arrays, so other model data can replace these.
 """
@@ -53,7 +55,9 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import logging  # noqa: E402
+import sys  # noqa: E402
 import tempfile  # noqa: E402
 import warnings  # noqa: E402
 import time  # noqa: E402
@@ -282,45 +286,98 @@ def run_benchmark(sets, max_force, pcsa, activation_pairs, slsqp_frames=2, repea
     return out
 
 
-def opensim_static_optimization(data, frames=OPENSIM_FRAMES):
-    """Frames/s of OpenSim's StaticOptimization on the first ``frames`` frames of the walk, or None.
+@contextlib.contextmanager
+def _console_to(path):
+    """OS-level stdout and stderr of this process into ``path`` (OpenSim logs to the console from C++)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with open(path, "w") as sink:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
 
-    Gait2354 (subject01_simbody.osim, 54 muscles), the IK motion and the GRF
-    external loads of ``data``; activation exponent 3 (hkf's cubic cost, without
-    its element pairs). With opensim 4.6 installed (CI installs it) this AnalyzeTool set-up still stops at
-    'a storage object containing the time histories of states was not specified': the row says so.
+
+def opensim_static_optimization(data, frames=OPENSIM_FRAMES):
+    """OpenSim's StaticOptimization on the first ``frames`` frames of the walk's IK motion.
+
+    Gait2354 (subject01_simbody.osim, 54 muscles), the IK coordinates low-passed at
+    6 Hz (as the shared ID set-up), the GRF external loads; activation exponent 3
+    (hkf's cubic cost, without its element pairs). The model has no muscle on the
+    pelvis' six coordinates (and none on subtalar and mtp), so a CoordinateActuator
+    on every coordinate: pelvis residuals of optimal force 100 (N or N·m, unbounded
+    controls: they carry the walk's dynamic inconsistency, as in OpenSim's own
+    examples) and joint reserves of 1 N·m, weak enough that the muscles take the
+    joint moments. Weaker residuals (1) make Ipopt fail on every frame; joint
+    reserves of 100 N·m take up to 40 N·m from the muscles. The tool runs from a
+    setup file written by ``AnalyzeTool.printToXML`` and reloaded with its model
+    (an AnalyzeTool built in code does not load the coordinates into states: "no
+    states storage"). Returns (CPU seconds of ``run()``, frames the optimizer
+    failed on, largest |joint reserve| N·m, largest |pelvis residual|), a string
+    saying why it did not run, or None without the ``opensim`` package.
     """
     try:
         import opensim as osim
     except ImportError:
         return None
-    model = osim.Model(str(data / "subject01_simbody.osim"))
-    motion = osim.Storage(str(data / "subject01_walk1_ik.mot"))
-    t0, t1 = motion.getFirstTime(), motion.getStateVector(frames - 1).getTime()
-    tool = osim.AnalyzeTool()
-    tool.setModel(model)
-    tool.setModelFilename(str(data / "subject01_simbody.osim"))
-    tool.setName("hkf_bench")
-    tool.setCoordinatesFileName(str(data / "subject01_walk1_ik.mot"))
-    tool.setExternalLoadsFileName(str(data / "subject01_walk1_grf.xml"))
-    tool.setLowpassCutoffFrequency(6.0)
-    tool.setInitialTime(t0)
-    tool.setFinalTime(t1)
-    so = osim.StaticOptimization()
-    so.setStartTime(t0)
-    so.setEndTime(t1)
-    so.setActivationExponent(3.0)
-    so.setUseModelForceSet(True)
-    tool.getAnalysisSet().cloneAndAppend(so)
-    with tempfile.TemporaryDirectory() as tmp:
-        tool.setResultsDir(tmp)
-        start = time.process_time()
+    osim_file = str(data / "subject01_simbody.osim")
+    with tempfile.TemporaryDirectory() as tmp, _console_to(Path(tmp) / "opensim.log"):
+        tmp = Path(tmp)
         try:
-            tool.run()
+            model = osim.Model(osim_file)
+            reserves = osim.ForceSet()
+            coords = model.getCoordinateSet()
+            for i in range(coords.getSize()):
+                name = coords.get(i).getName()
+                act = osim.CoordinateActuator(name)
+                act.setName(f"reserve_{name}")
+                act.setOptimalForce(100.0 if name.startswith("pelvis") else 1.0)
+                act.setMinControl(-np.inf)
+                act.setMaxControl(np.inf)
+                reserves.cloneAndAppend(act)
+            reserves.printToXML(str(tmp / "reserves.xml"))
+            motion = osim.Storage(str(data / "subject01_walk1_ik.mot"))
+            t0, t1 = motion.getFirstTime(), motion.getStateVector(frames - 1).getTime()
+            tool = osim.AnalyzeTool()
+            tool.setName("so")
+            tool.setModelFilename(osim_file)
+            force_files = osim.ArrayStr()
+            force_files.append(str(tmp / "reserves.xml"))
+            tool.setForceSetFiles(force_files)
+            tool.setReplaceForceSet(False)
+            tool.setCoordinatesFileName(str(data / "subject01_walk1_ik.mot"))
+            tool.setExternalLoadsFileName(str(data / "subject01_walk1_grf.xml"))
+            tool.setLowpassCutoffFrequency(6.0)
+            tool.setInitialTime(t0)
+            tool.setFinalTime(t1)
+            so = osim.StaticOptimization()
+            so.setStartTime(t0)
+            so.setEndTime(t1)
+            so.setActivationExponent(3.0)
+            so.setUseModelForceSet(True)
+            tool.getAnalysisSet().cloneAndAppend(so)
+            tool.setResultsDir(str(tmp))
+            tool.printToXML(str(tmp / "setup.xml"))
+            loaded = osim.AnalyzeTool(str(tmp / "setup.xml"), True)
+            start = time.process_time()
+            loaded.run()
+            elapsed = time.process_time() - start
         except RuntimeError as exc:  # reported, never hidden: the row says why it is missing
             return f"did not run ({str(exc).splitlines()[0][:160]})"
-        elapsed = time.process_time() - start
-    return frames / elapsed
+        sys.stdout.flush()
+        failed = (tmp / "opensim.log").read_text(errors="replace").count("could not find a solution")
+        forces = osim.TimeSeriesTable(str(tmp / "so_StaticOptimization_force.sto"))
+        labels = list(forces.getColumnLabels())
+        values = np.abs(forces.getMatrix().to_numpy())
+    reserve = max(values[:, k].max() for k, c in enumerate(labels) if c.startswith("reserve_") and "pelvis" not in c)
+    residual = max(values[:, k].max() for k, c in enumerate(labels) if c.startswith("reserve_pelvis"))
+    return elapsed, failed, reserve, residual
 
 
 def main():
@@ -342,17 +399,26 @@ def main():
         sets, max_force, pcsa, pairs = real_problem(data)
     else:
         sets, max_force, pcsa, pairs = synthetic_problem(args.frames, seed=args.seed)
-    run_benchmark(sets, max_force, pcsa, pairs, slsqp_frames=args.slsqp_frames, repeats=args.repeats,
-                  solver=args.solver)
+    figures = run_benchmark(sets, max_force, pcsa, pairs, slsqp_frames=args.slsqp_frames, repeats=args.repeats,
+                            solver=args.solver)
     if args.real:
-        fps = opensim_static_optimization(Path(args.real))
-        if fps is None:
-            print(f"OpenSim StaticOptimization ({OPENSIM_FRAMES} frames): skipped, the opensim package is not "
-                  "installed (issue #13 measured 3.7-8.3 frames/s with 54 muscles)")
-        elif isinstance(fps, str):
-            print(f"OpenSim StaticOptimization ({OPENSIM_FRAMES} frames): {fps}")
+        run = opensim_static_optimization(Path(args.real))
+        head = f"OpenSim StaticOptimization ({OPENSIM_FRAMES} frames)"
+        if run is None:
+            print(f"{head}: skipped, the opensim package is not installed (issue #13 measured 3.7-8.3 frames/s "
+                  "with 54 muscles)")
+        elif isinstance(run, str):
+            print(f"{head}: {run}")
         else:
-            print(f"OpenSim StaticOptimization, Gait2354 (54 muscles), {OPENSIM_FRAMES} frames: {fps:.1f} frames/s")
+            elapsed, failed, reserve, residual = run
+            fps = OPENSIM_FRAMES / elapsed
+            print(f"{head}, Gait2354 (54 muscles + 23 coordinate actuators), cubic activations: {fps:.1f} frames/s "
+                  f"({elapsed:.1f} s CPU, same run); optimizer failed on {failed} frames; largest joint reserve "
+                  f"{reserve:.1f} N·m, pelvis residual {residual:.0f} N or N·m")
+            for name, f in figures.items():
+                slsqp = f" (SLSQP {f['slsqp_fps']:.3f} frames/s)" if "slsqp_fps" in f else ""
+                print(f"  hkf {name} (161 elements, all pairs): {f['fps']:.0f} frames/s, {f['fps'] / fps:.0f}x "
+                      f"OpenSim's{slsqp}")
     return 0
 
 
