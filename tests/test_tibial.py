@@ -198,7 +198,9 @@ def test_compression_minimum_agrees_with_an_independent_qp_solver(model, squat_f
     vals = np.r_[np.ones(k), -(1 + t) * np.ones(k), -np.ones(k), (1 - t) * np.ones(k)]
     G = sparse.csc_matrix((vals, (rows, cols)), shape=(2 * k, n))
     for f in range(len(q)):
-        c = geometry.knee_force_per_n[f, :, 1] * ub  # compression per unit activation, N
+        c = np.zeros(n)
+        c[geometry.knee_elements] = geometry.knee_force_per_n[f, :, 1]
+        c *= ub  # compression per unit activation, N
         A = sparse.csc_matrix(forces.moment_arms_m[f].T * ub)
         a = solve_qp(sparse.identity(n, format="csc") * 1e-3, c, G, np.zeros(2 * k), A, forces.solution.tau_nm[f],
                      np.zeros(n), np.ones(n), solver="osqp", eps_abs=1e-9, eps_rel=1e-9, max_iter=200000)
