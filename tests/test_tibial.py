@@ -181,7 +181,7 @@ def test_compression_range_brackets_the_optimum_and_its_minimum_is_a_solution(mo
 
 def test_compression_minimum_agrees_with_an_independent_qp_solver(model, squat_frames):
     """OSQP on the same feasible set (activations a = F/UB, a tiny quadratic term) finds the HiGHS minimum."""
-    from qpsolvers import solve_qp
+    import osqp
     from scipy import sparse
 
     from hkf.tibial import compression_range
@@ -196,15 +196,19 @@ def test_compression_minimum_agrees_with_an_independent_qp_solver(model, squat_f
     rows = np.r_[np.arange(k), np.arange(k), k + np.arange(k), k + np.arange(k)]
     cols = np.r_[i, ref, i, ref]
     vals = np.r_[np.ones(k), -(1 + t) * np.ones(k), -np.ones(k), (1 - t) * np.ones(k)]
-    G = sparse.csc_matrix((vals, (rows, cols)), shape=(2 * k, n))
+    pairs = sparse.csc_matrix((vals, (rows, cols)), shape=(2 * k, n))
     for f in range(len(q)):
         c = np.zeros(n)
         c[geometry.knee_elements] = geometry.knee_force_per_n[f, :, 1]
         c *= ub  # compression per unit activation, N
-        A = sparse.csc_matrix(forces.moment_arms_m[f].T * ub)
-        a = solve_qp(sparse.identity(n, format="csc") * 1e-3, c, G, np.zeros(2 * k), A, forces.solution.tau_nm[f],
-                     np.zeros(n), np.ones(n), solver="osqp", eps_abs=1e-9, eps_rel=1e-9, max_iter=200000)
-        assert a is not None
+        tau = forces.solution.tau_nm[f]
+        A = sparse.vstack([sparse.csc_matrix(forces.moment_arms_m[f].T * ub), pairs, sparse.identity(n)], format="csc")
+        lower = np.r_[tau, np.full(2 * k, -np.inf), np.zeros(n)]
+        upper = np.r_[tau, np.zeros(2 * k), np.ones(n)]
+        solver = osqp.OSQP()
+        solver.setup(sparse.identity(n, format="csc") * 1e-3, c, A, lower, upper, eps_abs=1e-9, eps_rel=1e-9,
+                     max_iter=200000, verbose=False)
+        a = solver.solve().x
         qp_min = -loads.knee.force[f, 1] + c @ a
         assert qp_min == pytest.approx(r.min_n[f], abs=2.0)  # N; the 1e-3 quadratic term moves it by < 1 N
 
