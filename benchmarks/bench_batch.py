@@ -3,10 +3,12 @@ and each worker's peak memory (target: speed-up >= 0.8 x cores on an idle machin
 
 Usage: python benchmarks/bench_batch.py [--rate HZ] [--workers N] [--keep DIR]
 
-The cohort: the generic male and the generic female through the six synthetic postures (12 jobs, both
-contact conditions: 24 condition runs), plus the shared Gait2354 walk where ``../shared/data`` is
-beside the clone (13 jobs). Each run starts from an empty folder (no resume). Baseline in the same
-run: the same cohort with one worker process. The results of the two runs are compared byte for
+The cohort (issue #13: at least 24 trials): the generic male and the generic female and two
+subject files (``examples/subjects/S01_anthropometrics.toml``, ``gc4_jw.toml``) through the six
+synthetic postures (24 jobs, both contact conditions: 48 condition runs), plus the shared walks
+(Gait2354, GC6 smooth1 and bouncy5, GC4) where ``../shared/data`` is beside the clone (28 jobs).
+Each run starts from an empty folder (no resume). Baseline in the same run: the same cohort with
+one worker process. The results of the two runs are compared byte for
 byte (the cohort table must not depend on the number of workers).
 """
 
@@ -20,15 +22,20 @@ from hkf.cohort import Job, Study, read_study, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "examples" / "studies" / "two_generic_subjects.toml"
-WALK = ROOT / "examples" / "trials" / "gait2354_walk.toml"
-SHARED = ROOT.parent / "shared" / "data" / "opensim_gait2354_subject01"
+SUBJECT_FILES = [ROOT / "examples" / "subjects" / name for name in ("S01_anthropometrics.toml", "gc4_jw.toml")]
+WALKS = [ROOT / "examples" / "trials" / name
+         for name in ("gait2354_walk.toml", "gc6_dm_smooth1.toml", "gc6_dm_bouncy5.toml", "gc4_jw_gait.toml")]
+SHARED = ROOT.parent / "shared" / "data"
 
 
 def cohort(rate_hz: float) -> Study:
     study = read_study(STUDY)
     jobs = [Job(j.subject, j.trial, j.kind, j.movement, sex=j.sex, rate_hz=rate_hz) for j in study.jobs]
+    postures = sorted({j.movement for j in study.jobs})
+    for path in SUBJECT_FILES:
+        jobs += [Job(path.stem, p, "synthetic", p, subject_file=str(path), rate_hz=rate_hz) for p in postures]
     if SHARED.is_dir():
-        jobs.append(Job("subject01", "walk1", "trial", "walk1", trial_file=str(WALK), rate_hz=rate_hz))
+        jobs += [Job("walks", path.stem, "trial", path.stem, trial_file=str(path), rate_hz=rate_hz) for path in WALKS]
     return Study("bench_cohort", tuple(jobs))
 
 
