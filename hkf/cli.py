@@ -166,6 +166,16 @@ def cmd_run(args) -> int:
     options = trial.analysis_options()
     if options["passive"]:
         print(f"  passive moments: {options['passive']} (hkf.passive)")
+    if args.contact_uncertainty:  # refuse what cannot be sampled before the work
+        from .errors import HkfError
+        from .trial import trial_sensor_error
+
+        source = trial.contact.get("source", "none")
+        if source == "measured":
+            trial_sensor_error(trial)
+        elif source != "normative":
+            raise HkfError(f"{args.trial}: --contact-uncertainty samples the trial's contact; its [contact] "
+                           f"source is {source!r}")
     with _steps(2 + bool(pairs)) as progress:  # geometry, then each condition
         result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates, contact_pairs=pairs,
                                posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
@@ -173,17 +183,22 @@ def cmd_run(args) -> int:
     rows = summarise(result)
     bands = None
     if args.contact_uncertainty:
-        from .errors import HkfError
-        from .trial import trial_normative_contact
-        from .uncertainty import contact_uncertainty
+        from .trial import trial_measured_contacts, trial_normative_contact, trial_sensor_error
+        from .uncertainty import contact_uncertainty, measured_contact_uncertainty
 
-        contact = trial_normative_contact(trial)
-        if contact is None:
-            raise HkfError(f"{args.trial}: --contact-uncertainty samples normative contact; this trial's "
-                           f"[contact] source is {trial.contact.get('source', 'none')!r}")
-        print(f"  contact uncertainty: {args.contact_uncertainty} draws of the normative {contact.posture} contact")
-        bands = contact_uncertainty(trial.model, kin, wrenches=trial.plates, contact=contact,
-                                    n_samples=args.contact_uncertainty, geometry=result.geometry, **options)
+        source = trial.contact.get("source", "none")
+        draws = dict(wrenches=trial.plates, n_samples=args.contact_uncertainty, geometry=result.geometry, **options)
+        if source == "measured":
+            force_error, cof_error = trial_sensor_error(trial)
+            print(f"  contact uncertainty: {args.contact_uncertainty} draws of the measured contact within the "
+                  f"sensor's error (force SD {force_error:g} of the reading, CoF SD {1e3 * cof_error:g} mm)")
+            ascent = phases.mask("ascent") if phases is not None else None
+            bands = measured_contact_uncertainty(trial.model, kin, contacts=trial_measured_contacts(trial, ascent),
+                                                 force_error_fraction=force_error, cof_error_m=cof_error, **draws)
+        else:
+            contact = trial_normative_contact(trial)
+            print(f"  contact uncertainty: {args.contact_uncertainty} draws of the normative {contact.posture} contact")
+            bands = contact_uncertainty(trial.model, kin, contact=contact, **draws)
     with output_folder(out, overwrite=args.overwrite, command=_command(args)) as tmp:
         paths = write_trial(result, tmp, plots=not args.no_plots, opensim_names=args.opensim_names)
         paths.append(write_summary(rows, tmp / f"{trial.name}_summary.csv"))
@@ -290,8 +305,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="output folder (replaced as a whole)")
     p.add_argument("--overwrite", action="store_true", help=overwrite)
     p.add_argument("--contact-uncertainty", type=int, default=0, metavar="N",
-                   help="for normative contact: N draws of its Table 3-2 inputs give 5th-95th percentile "
-                        "tibial-force bands (NAME_contact_bands.sto/.csv and the printout; default 0: none)")
+                   help="N draws of the trial's contact give 5th-95th percentile tibial-force bands "
+                        "(NAME_contact_bands.sto/.csv; default 0: none): normative contact from its Table 3-2 "
+                        "means and SDs, measured contact within the sensor error stated in [contact] "
+                        "(force_error_fraction, cof_error_m)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plot")
     p.add_argument("--opensim-names", action="store_true", help=opensim_names)
     p.set_defaults(func=cmd_run)

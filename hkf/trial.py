@@ -63,6 +63,8 @@ A trial file (paths relative to it)::
     index = "time"               # force [N], cof_x/y/z [m], normal_x/y/z [1]
     region = "thigh_calf"        # or "heel_gluteal"
     frame = "thigh"              # "thigh" (femur frame) or "lab"
+    # [contact] force_error_fraction = 0.1, cof_error_m = 0.01: the sensor's stated error, which
+    # hkf run --contact-uncertainty N samples (hkf.uncertainty.measured_contact_uncertainty)
 
     [options]
     cutoff_hz = 6.0              # low-pass of markers and plates, Hz
@@ -153,7 +155,8 @@ TRIAL_SCHEMA = {
     "force_plates": {"file": "string", "external_loads": "string", "data_file": "string", "platform": "integer",
                      "force": "3 strings", "cop": "3 strings", "moment": "3 strings", "reaction": "boolean",
                      "body": "string", "threshold_n": "number", "name": "string"},
-    "contact": {"source": "string", "posture": "string", "dataset": "string", "measured": "tables"},
+    "contact": {"source": "string", "posture": "string", "dataset": "string", "measured": "tables",
+                "force_error_fraction": "number", "cof_error_m": "number"},
     "contact.measured": {"file": "string", "index": "string", "region": "string", "frame": "string"},
     "options": {"cutoff_hz": "number", "specific_tension_n_per_cm2": "number", "crop": "string",
                 "passive_moments": "string"},
@@ -726,16 +729,21 @@ def trial_normative_contact(trial: TrialInputs):
 
 def trial_contact_pairs(trial: TrialInputs, ascent: np.ndarray | None = None) -> list:
     """Intersegmental pairs of the trial's ``[contact]`` source (empty for "none")."""
-    c, where = trial.contact, f"{trial.source} [contact]"
-    source = c.get("source", "none")
-    q = trial.kinematics.q
+    source = trial.contact.get("source", "none")
     if source == "none":
         return []
     if source == "normative":
-        return trial_normative_contact(trial).pairs(trial.model, q)
+        return trial_normative_contact(trial).pairs(trial.model, trial.kinematics.q)
+    return [c.pair(trial.model, trial.kinematics.q) for c in trial_measured_contacts(trial, ascent)]
+
+
+def trial_measured_contacts(trial: TrialInputs, ascent: np.ndarray | None = None) -> list:
+    """The :class:`~hkf.contact.ThighContact` of each ``[[contact.measured]]`` region on the trial's frames."""
+    c, where = trial.contact, f"{trial.source} [contact]"
+    q = trial.kinematics.q
     entries = _require(c, "measured", where)
     base = Path(trial.source).parent
-    pairs = []
+    contacts = []
     for i, entry in enumerate(entries):
         at = f"{trial.source} [[contact.measured]] #{i + 1}"
         file = _path(base, _require(entry, "file", at), f"{at} file")
@@ -746,8 +754,21 @@ def trial_contact_pairs(trial: TrialInputs, ascent: np.ndarray | None = None) ->
         except ValueError as exc:
             raise TrialError(f"{at}: {exc}") from None
         try:
-            resampled = resample_contact(measured, trial.model, q, time_s=trial.kinematics.time_s, ascent=ascent)
+            contacts.append(resample_contact(measured, trial.model, q, time_s=trial.kinematics.time_s, ascent=ascent))
         except ValueError as exc:
             raise TrialError(f"{where} measured #{i + 1} ({measured.source}): {exc}") from None
-        pairs.append(resampled.pair(trial.model, q))
-    return pairs
+    return contacts
+
+
+def trial_sensor_error(trial: TrialInputs) -> tuple[float, float]:
+    """The contact sensor's stated error: ``[contact] force_error_fraction`` (SD of the force as a
+    fraction of the reading) and ``cof_error_m`` (SD of the centre of force along the femur, m)."""
+    c, where = trial.contact, f"{trial.source} [contact]"
+    missing = [k for k in ("force_error_fraction", "cof_error_m") if k not in c]
+    if missing:
+        raise TrialError(f"{where}: sampling measured contact needs the sensor's stated error: "
+                         f"{' and '.join(missing)} (e.g. force_error_fraction = 0.1, cof_error_m = 0.01)")
+    force, cof = float(c["force_error_fraction"]), float(c["cof_error_m"])
+    if not (force >= 0 and cof >= 0):
+        raise TrialError(f"{where}: force_error_fraction and cof_error_m must be >= 0, got {force}, {cof}")
+    return force, cof

@@ -19,7 +19,13 @@ systematic, not frame noise):
 * for a ``dataset="sheet"`` contact the force factor applies to every draw.
 
 The max angle and the CoF depth (Figure 3.6, from anthropometrics) are kept: the first is the
-posture's plateau, the second a subject measurement. Units SI (N, m, rad) and BW as named.
+posture's plateau, the second a subject measurement.
+
+A **measured** contact (:class:`~hkf.contact.ThighContact` from a pressure sensor) is sampled from
+the sensor's stated error instead (:func:`sample_measured_contacts`): per draw and region, one force
+factor (log-normal, mean 1, SD ``force_error_fraction``) and one shift of the centre of force along
+the femur's long axis (normal, SD ``cof_error_m``), both systematic over the trial (a calibration
+or placement error, not frame noise). Units SI (N, m, rad) and BW as named.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .contact import NormativeContact, load_contact_norms
+from .contact import NormativeContact, ThighContact, load_contact_norms
 from .dynamics import inverse_dynamics
 from .muscle_forces import DEFAULT_BALANCED, balanced_coordinates, static_optimization
 from .muscles import muscle_geometry
@@ -86,6 +92,32 @@ def sample_normative_contacts(contact: NormativeContact, n_samples: int, *, seed
                     hg_force_n=float(hg_force[i]), hg_cof_m=float(hg_cof[i])) for i in range(n_samples)]
 
 
+def sample_measured_contacts(model, contacts: list, n_samples: int, *, force_error_fraction: float,
+                             cof_error_m: float, seed: int = 0) -> list:
+    """``n_samples`` draws of measured contacts (:class:`~hkf.contact.ThighContact`, thigh frame) within
+    the sensor's stated error: per draw and region the force times a log-normal factor (mean 1, SD
+    ``force_error_fraction``) and the centre of force moved along the femur's long axis (KJC → HJC,
+    the axis the thesis reports CoF along) by a normal offset (SD ``cof_error_m``, m). Returns one list
+    of contacts per draw. Deterministic for a given ``seed``.
+    """
+    if n_samples < 1:
+        raise ValueError(f"n_samples must be >= 1, got {n_samples}")
+    if not (force_error_fraction >= 0 and cof_error_m >= 0):
+        raise ValueError(f"sensor errors must be >= 0, got force {force_error_fraction!r}, CoF {cof_error_m!r} m")
+    kjc = np.asarray(model.spec.landmarks["knee_joint_centre"][1], float)
+    axis = -kjc / np.linalg.norm(kjc)  # femur frame, origin at the HJC
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(n_samples):
+        drawn = []
+        for c in contacts:
+            factor = _lognormal(rng, 1.0, force_error_fraction, 1)[0]
+            shift = rng.normal(0.0, cof_error_m) if cof_error_m > 0 else 0.0
+            drawn.append(replace(c, force_n=factor * c.force_n, centre_m=c.centre_m + shift * axis))
+        draws.append(drawn)
+    return draws
+
+
 @dataclass
 class ContactBands:
     """Tibial force over contact samples (hkf convention, :data:`hkf.tibial.SHEAR_CONVENTION`).
@@ -97,8 +129,10 @@ class ContactBands:
     compression_bw, ap_shear_bw, ml_shear_bw : (2, frames) lower and upper band, BW.
     samples_compression_bw, samples_ap_shear_bw, samples_ml_shear_bw : (n_samples, frames) every
         draw's tibial force, BW.
-    contacts : the sampled :class:`~hkf.contact.NormativeContact` of each draw.
+    contacts : each draw's contact: a sampled :class:`~hkf.contact.NormativeContact`, or the list of
+        sampled measured :class:`~hkf.contact.ThighContact` (one per region).
     frames_with_reserve : (n_samples,) frames in which a draw needed a reserve actuator.
+    sampling : how the draws were made (written to the bands' STO header).
     """
 
     n_samples: int
@@ -112,6 +146,7 @@ class ContactBands:
     contacts: list
     frames_with_reserve: np.ndarray
     tibial_force_convention: str = SHEAR_CONVENTION
+    sampling: str = "Table 3-2: forces log-normal, CoF and onset normal (hkf.uncertainty)"
 
     def mean_band(self, mask: np.ndarray) -> dict:
         """Band of the mean over the frames of ``mask`` (e.g. the static phase): per quantity the
@@ -138,23 +173,53 @@ def contact_uncertainty(model, motion, *, wrenches: list, contact: NormativeCont
         moment arms of at least the balanced coordinates, e.g. ``TrialResult.geometry``).
     specific_tension_n_per_cm2, optimization_options : as for :func:`hkf.muscle_forces.static_optimization`.
     """
+    contacts = sample_normative_contacts(contact, n_samples, seed=seed, norms=norms)
+    knee = motion.q[:, model.q_index["knee_flexion"]]
+    # frames below every draw's onset have no contact force
+    touched = knee > min(c.onset_rad for c in contacts)
+    return _bands(model, motion, wrenches, contacts, [c.pairs(model, motion.q) for c in contacts], touched,
+                  geometry, dict(specific_tension_n_per_cm2=specific_tension_n_per_cm2, **optimization_options))
+
+
+def measured_contact_uncertainty(model, motion, *, wrenches: list, contacts: list, n_samples: int,
+                                 force_error_fraction: float, cof_error_m: float, seed: int = 0,
+                                 specific_tension_n_per_cm2: float = 30.0, geometry=None,
+                                 **optimization_options) -> ContactBands:
+    """Tibial-force bands of a motion over ``n_samples`` draws of its measured contact within the
+    sensor's stated error (:func:`sample_measured_contacts`).
+
+    Parameters
+    ----------
+    contacts : the measured :class:`~hkf.contact.ThighContact` of each region on the motion's frames
+        (e.g. :func:`hkf.contact.resample_contact`).
+    force_error_fraction : SD of the sensor's force as a fraction of the reading (e.g. 0.1).
+    cof_error_m : SD of its centre of force along the femur, m (e.g. 0.01).
+    Others as for :func:`contact_uncertainty`.
+    """
+    draws = sample_measured_contacts(model, contacts, n_samples, force_error_fraction=force_error_fraction,
+                                     cof_error_m=cof_error_m, seed=seed)
+    touched = np.any([c.force_n > 0 for c in contacts], axis=0)
+    bands = _bands(model, motion, wrenches, draws, [[c.pair(model, motion.q) for c in d] for d in draws], touched,
+                   geometry, dict(specific_tension_n_per_cm2=specific_tension_n_per_cm2, **optimization_options))
+    return replace(bands, sampling=f"measured contact, sensor error: force log-normal SD {force_error_fraction:g} "
+                                   f"of the reading, CoF normal SD {cof_error_m:g} m along the femur (hkf.uncertainty)")
+
+
+def _bands(model, motion, wrenches, contacts, pairs, touched, geometry, options) -> ContactBands:
+    """Run every draw's contact ``pairs`` through inverse dynamics, static optimization (on the
+    ``touched`` frames only: the others have no contact force, so their loads and muscle forces are
+    the no-contact ones, computed once) and the tibial force; the 5th–95th percentile bands."""
     q, v, a = motion.q, motion.v, motion.a
-    balanced = balanced_coordinates(optimization_options.get("balanced", DEFAULT_BALANCED))
+    balanced = balanced_coordinates(options.get("balanced", DEFAULT_BALANCED))
     geometry = muscle_geometry(model, q, coordinates=balanced) if geometry is None else geometry
     arms = geometry.moment_arms(model, balanced)
-    contacts = sample_normative_contacts(contact, n_samples, seed=seed, norms=norms)
-    knee = q[:, model.q_index["knee_flexion"]]
-    # Frames below every draw's onset have no contact force: their loads and muscle forces are the
-    # no-contact ones, computed once; static optimization (the cost) runs only where contact acts.
-    touched = knee > min(c.onset_rad for c in contacts)
-    options = dict(specific_tension_n_per_cm2=specific_tension_n_per_cm2, **optimization_options)
     base_loads = inverse_dynamics(model, q, v, a, wrenches=list(wrenches))
     base = static_optimization(model, q, base_loads.tau, moment_arms_m=arms, **options)
-    n = len(q)
+    n_samples, n = len(pairs), len(q)
     comp, ap, ml = (np.empty((n_samples, n)) for _ in range(3))
     reserve_frames = np.zeros(n_samples, int)
-    for i, sampled in enumerate(contacts):
-        loads = inverse_dynamics(model, q, v, a, wrenches=list(wrenches) + sampled.pairs(model, q))
+    for i, drawn in enumerate(pairs):
+        loads = inverse_dynamics(model, q, v, a, wrenches=list(wrenches) + list(drawn))
         forces_n, needs_reserve = base.forces_n.copy(), ~base.solution.feasible
         if touched.any():
             draw = static_optimization(model, q[touched], loads.tau[touched],
@@ -183,7 +248,7 @@ def write_bands(bands: ContactBands, time_s: np.ndarray, stem, *, name: str = "c
     time_s = np.asarray(time_s, float)
     rate = 1.0 / float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
     header = {"hkf_contact_draws": str(bands.n_samples), "hkf_tibial_force_convention": bands.tibial_force_convention,
-              "hkf_contact_sampling": "Table 3-2: forces log-normal, CoF and onset normal (hkf.uncertainty)"}
+              "hkf_contact_sampling": bands.sampling}
     series = TimeSeries(time_s=time_s, labels=tuple(labels), data=np.column_stack(cols), rate_hz=rate,
                         units=("BW",) * len(labels), in_degrees=False, header=header, name=name, source="hkf")
     return write_sto_csv(stem, series)

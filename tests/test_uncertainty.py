@@ -14,7 +14,8 @@ from hkf.io import read_sto
 from hkf.model import build_model
 from hkf.movements import synthetic_movement
 from hkf.study import analyse_trial
-from hkf.uncertainty import contact_uncertainty, sample_normative_contacts
+from hkf.uncertainty import (contact_uncertainty, measured_contact_uncertainty, sample_measured_contacts,
+                             sample_normative_contacts)
 
 
 @pytest.fixture(scope="module")
@@ -97,5 +98,68 @@ def test_hkf_run_contact_uncertainty_needs_normative_contact(tmp_path, capsys):
     assert bands.header["hkf_contact_draws"] == "3" and "band over 3 draws" in capsys.readouterr().out
     plain = _walk_with(tmp_path, 'source = "none"')
     assert main(["run", str(plain), "-o", str(tmp_path / "out2"), "--contact-uncertainty", "3"]) == 2
-    assert "samples normative contact" in capsys.readouterr().err
+    assert "samples the trial's contact" in capsys.readouterr().err
     assert not (tmp_path / "out2").exists()
+
+
+def test_measured_draws_have_the_stated_sensor_error(model):
+    mv = synthetic_movement(model, "DK", rate_hz=20)
+    measured = normative_contact(model, "DK").on_trial(model, mv.q)  # stands in for a sensor's record
+    draws = sample_measured_contacts(model, measured, 3000, force_error_fraction=0.1, cof_error_m=0.01, seed=2)
+    tc = [d[0] for d in draws]
+    loaded = np.flatnonzero(measured[0].force_n > 0)
+    factor = np.array([c.force_n[loaded] / measured[0].force_n[loaded] for c in tc])
+    assert np.ptp(factor, axis=1).max() < 1e-12  # one factor per draw: a systematic error
+    assert factor[:, 0].mean() == pytest.approx(1.0, abs=0.01) and factor[:, 0].std() == pytest.approx(0.1, rel=0.1)
+    shift = np.array([c.centre_m[0] - measured[0].centre_m[0] for c in tc])  # (draws, 3)
+    kjc = np.asarray(model.spec.landmarks["knee_joint_centre"][1], float)
+    axis = -kjc / np.linalg.norm(kjc)
+    along = shift @ axis
+    np.testing.assert_allclose(shift, along[:, None] * axis, atol=1e-12)  # along the femur only
+    assert along.std() == pytest.approx(0.01, rel=0.1) and abs(along.mean()) < 1e-3
+    exact = sample_measured_contacts(model, measured, 2, force_error_fraction=0.0, cof_error_m=0.0)
+    for d in exact:
+        np.testing.assert_array_equal(d[0].force_n, measured[0].force_n)
+        np.testing.assert_array_equal(d[0].centre_m, measured[0].centre_m)
+    with pytest.raises(ValueError, match="sensor errors must be >= 0"):
+        sample_measured_contacts(model, measured, 2, force_error_fraction=-0.1, cof_error_m=0.0)
+
+
+def test_measured_bands_collapse_without_error_and_widen_with_it(model):
+    mv = synthetic_movement(model, "PK", rate_hz=20)
+    measured = normative_contact(model, "PK").on_trial(model, mv.q)
+    common = dict(wrenches=mv.wrenches_without_contact, contacts=measured, n_samples=6, seed=4)
+    exact = measured_contact_uncertainty(model, mv, force_error_fraction=0.0, cof_error_m=0.0, **common)
+    reference = analyse_trial(model, mv, name="PK", wrenches=mv.wrenches_without_contact,
+                              contact_pairs=[c.pair(model, mv.q) for c in measured], posture="PK",
+                              phases=mv.phases, synthetic=True).conditions["contact"].tibial
+    for side in (0, 1):
+        np.testing.assert_allclose(exact.compression_bw[side], reference.compression_bw, atol=1e-6)
+    static = mv.phases.mask("static")
+    widths = []
+    for error in (0.05, 0.2):
+        bands = measured_contact_uncertainty(model, mv, force_error_fraction=error, cof_error_m=0.01, **common)
+        assert np.all(bands.compression_bw[0] <= bands.compression_bw[1])
+        assert "measured contact, sensor error" in bands.sampling
+        widths.append((bands.compression_bw[1] - bands.compression_bw[0])[static].mean())
+    assert 0 < widths[0] < widths[1]
+
+
+@pytest.mark.skipif(not DATA.is_dir(), reason=f"{DATA} not present")
+def test_hkf_run_samples_measured_contact_within_the_stated_error(tmp_path, capsys):
+    from hkf.io import read_trc
+
+    times = read_trc(DATA / "subject01_walk1.trc").time_s
+    csv = tmp_path / "tc.csv"
+    rows = ["time [s],force [N],cof_x [m],cof_y [m],cof_z [m],normal_x [1],normal_y [1],normal_z [1]"]
+    rows += [f"{t:.6f},40,0.0,-0.25,0.0,-1,0,0" for t in times]
+    csv.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    table = f'source = "measured"\n[[contact.measured]]\nfile = "{csv}"\nregion = "thigh_calf"\n'
+    unstated = _walk_with(tmp_path, table)
+    assert main(["run", str(unstated), "-o", str(tmp_path / "out"), "--contact-uncertainty", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "force_error_fraction and cof_error_m" in err and str(unstated) in err
+    stated = _walk_with(tmp_path, 'force_error_fraction = 0.1\ncof_error_m = 0.01\n' + table)
+    assert main(["run", str(stated), "-o", str(tmp_path / "out2"), "--contact-uncertainty", "3", "--no-plots"]) == 0
+    bands = read_sto(tmp_path / "out2" / "subject01_walk1_contact_bands.sto")
+    assert "sensor error" in bands.header["hkf_contact_sampling"]
