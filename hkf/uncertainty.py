@@ -1,4 +1,4 @@
-"""Contact uncertainty: how much the tibial force depends on the normative contact it assumes.
+"""Contact uncertainty: how much the tibial force depends on the contact it assumes (normative or measured).
 
 The normative thigh–calf / heel–gluteal contact (:func:`hkf.contact.normative_contact`) is a mean
 over participants (thesis Table 3-2); its SDs are large (e.g. HS male TC force 78.9 ± 69.1 N). This
