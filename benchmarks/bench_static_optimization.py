@@ -22,7 +22,8 @@ of this process (the best of ``--repeats`` runs where timed repeatedly):
   polish is the batched one run on one frame at a time, which costs more per
   frame than the one-frame copy the module kept until the two were unified
   (measured here: 205 → 89 frames/s on sagittal_knee, 115 → 43 on thesis9); only
-  the SQP fallback (about 1 frame in 150) takes that path in the algorithm itself;
+  the SQP fallback (no frame of the walk's two sets) takes that path in the
+  algorithm itself;
 * the floor: the raw OSQP solve of the same QP (the SQP's Newton model of the
   cubic at each frame's optimum, ε = 1e-5, workspace kept and updated in place),
   warm-started at the frame's own optimum x, y: the confirming QP the previous

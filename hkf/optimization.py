@@ -41,7 +41,8 @@ operations over all frames of a batch at once:
    the others from the active set and multipliers of the frame 2 before, then the
    odd ones from the frame before. A frame whose result meets the KKT tolerance
    (4 below) is done without any QP: a KKT point of the convex problem is its
-   optimum. On the real Gait2354 walk this settles all frames but about 1 in 150.
+   optimum. On the real Gait2354 walk this settles every frame of both balanced
+   sets (``benchmarks/bench_static_optimization.py --real``).
 2. The other frames, one at a time: SQP on the exact cost, started from the
    previous frame's solution. The QP minimises the Newton (second-order) model of
    Σ c a^p around the iterate a_k, with Hessian p(p−1) c max(a_k, a_floor)^(p−2)
@@ -60,7 +61,9 @@ operations over all frames of a batch at once:
    method with a line search: y_g(λ) = clip(((Ẽᵀλ)_g / (p κ_g))^(1/(p−1)), 0,
    1/max v), so the bounds are re-identified exactly and the moment rows hold to
    machine precision. A few active-set rounds release links whose multiplier has
-   the wrong sign and link violated pairs. The polish is written once, over a leading frame
+   the wrong sign and link violated pairs; where neither is left, they release the
+   links of a group held at zero whose root's bound multiplier has the wrong sign
+   (its links fix ratios at which it stays off). The polish is written once, over a leading frame
    axis (``_polish``, ``_solve_linked``, ``_dual_newton``, ``_kkt``): the SQP of 2
    polishes its one frame as a batch of one.
 4. KKT check of the cubic problem at the polished point (``_kkt``): inequality
@@ -704,8 +707,10 @@ def _polish(prob, frames, tol, link_lo=None, link_hi=None, lam=None):
     """Exact optimum of every frame with the linked pairs held as equalities, bounds re-identified.
 
     A few primal-dual active-set rounds follow, frame by frame: links whose
-    multiplier has the wrong sign are released, violated pairs are linked, and the
-    group problem is re-solved, until the frame meets ``tol`` or nothing changes.
+    multiplier has the wrong sign are released, violated pairs are linked (where
+    neither is left: the links of a group held at zero with a wrong-sign bound
+    multiplier at its root are released), and the group problem is re-solved,
+    until the frame meets ``tol`` or nothing changes.
     ``link_lo``, ``link_hi`` (frames, elements) and ``lam`` (frames, dofs) are the
     start; None: no links and λ = 0 (a cold start).
 
@@ -1001,8 +1006,10 @@ def _kkt(prob, frames, a, lam, link_lo, link_hi, group, v, tol):
     Returns, with a leading frame axis, a (at the upper bound where within 1e-12),
     the multipliers y in the QP row layout (moment | pair lo | pair hi | bounds,
     OSQP signs), the KKT residual, the QP reserve variable s = √w·reserve and, for
-    the active-set rounds of :func:`_polish`, the links with a wrong-sign multiplier
-    and the unlinked pairs violated (lo, hi), as element masks.
+    the active-set rounds of :func:`_polish`, the links to release (a wrong-sign
+    multiplier; where there is none and no unlinked pair is violated, the links of
+    groups held at zero with a wrong-sign bound multiplier at the root) and the
+    unlinked pairs violated (lo, hi), as element masks.
     """
     E, b, gamma, M = frames.E, frames.b, frames.gamma, frames.M
     F = a.shape[0]
@@ -1054,9 +1061,17 @@ def _kkt(prob, frames, a, lam, link_lo, link_hi, group, v, tol):
     release = (_RELEASE_FRACTION * tol * scale)[:, None]
     wrong = (link_lo | link_hi) & ~both_zero & (np.abs(resid) > release)
     wrong |= holders & (np.take_along_axis(resid, group, axis=1) < -release)
+    viol_lo &= ~link_lo
+    viol_hi &= ~link_hi
+    if prob.k:
+        # a group held at zero whose root has a wrong-sign bound multiplier (the cost falls as it
+        # rises) stays off at the ratios its links fix: where nothing else is to change, they are released
+        off = root & at_l & (resid < -release)
+        last = ~(wrong | viol_lo | viol_hi).any(axis=1, keepdims=True)
+        wrong |= last & (link_lo | link_hi) & np.take_along_axis(off, group, axis=1)
     y = np.concatenate([-lam, *y_pairs, mu_u - mu_l], axis=1)
     s = gamma * lam * M * prob.sqrt_w
-    return a, y, kkt, s, wrong, viol_lo & ~link_lo, viol_hi & ~link_hi
+    return a, y, kkt, s, wrong, viol_lo, viol_hi
 
 
 class _OsqpQP:
