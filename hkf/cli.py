@@ -119,7 +119,8 @@ def _steps(total: int):
 def _trial_and_contact(args):
     path = args.trial
     from .movements import detect_phases
-    from .trial import load_trial, trial_contact_pairs
+    from .contact import contact_pairs
+    from .trial import load_trial, trial_contacts
 
     trial = load_trial(path)
     kin = trial.kinematics
@@ -131,7 +132,8 @@ def _trial_and_contact(args):
         if trial.contact.get("source", "none") != "none":  # a squat or kneel was expected to have one
             print(f"  no descent/static/ascent phases ({exc}); summaries use the whole trial")
     ascent = phases.mask("ascent") if phases is not None else None
-    return trial, trial_contact_pairs(trial, ascent), phases
+    contacts = trial_contacts(trial, ascent)  # ThighContact per region, read once
+    return trial, contacts, contact_pairs(trial.model, kin.q, contacts), phases
 
 
 def cmd_id(args) -> int:
@@ -140,7 +142,7 @@ def cmd_id(args) -> int:
     from .study import motion_tables, write_tables
 
     out = check_target(args.output, overwrite=args.overwrite)  # refuse before the work, not after
-    trial, pairs, _ = _trial_and_contact(args)
+    trial, _, pairs, _ = _trial_and_contact(args)
     kin = trial.kinematics
     runs = {"no_contact": trial.plates, **({"contact": trial.plates + pairs} if pairs else {})}
     loads = {condition: inverse_dynamics(trial.model, kin.q, kin.v, kin.a, wrenches) for condition, wrenches in runs.items()}
@@ -158,7 +160,7 @@ def cmd_run(args) -> int:
 
     out = check_target(args.output, overwrite=args.overwrite)  # refuse before the work, not after
     print(f"hkf run: {args.trial}")
-    trial, pairs, phases = _trial_and_contact(args)
+    trial, contacts, pairs, phases = _trial_and_contact(args)
     kin = trial.kinematics
     print(f"  {len(kin.q)} frames at {kin.rate_hz:g} Hz; contact: {trial.contact.get('source', 'none')}")
     for key in ("hip_centre", "knee_centre", "ankle_centre", "crop"):
@@ -171,11 +173,10 @@ def cmd_run(args) -> int:
         from .trial import trial_sensor_error
 
         source = trial.contact.get("source", "none")
-        if source == "measured":
-            trial_sensor_error(trial)
-        elif source != "normative":
+        if source not in ("normative", "measured"):
             raise HkfError(f"{args.trial}: --contact-uncertainty samples the trial's contact; its [contact] "
                            f"source is {source!r}")
+        sensor_error = trial_sensor_error(trial) if source == "measured" else None
     with _steps(2 + bool(pairs)) as progress:  # geometry, then each condition
         result = analyse_trial(trial.model, kin, name=trial.name, wrenches=trial.plates, contact_pairs=pairs,
                                posture=trial.contact.get("posture"), phases=phases, methods=kin.methods,
@@ -183,18 +184,16 @@ def cmd_run(args) -> int:
     rows = summarise(result)
     bands = None
     if args.contact_uncertainty:
-        from .trial import trial_measured_contacts, trial_normative_contact, trial_sensor_error
+        from .trial import trial_normative_contact
         from .uncertainty import contact_uncertainty, measured_contact_uncertainty
 
-        source = trial.contact.get("source", "none")
         draws = dict(wrenches=trial.plates, n_samples=args.contact_uncertainty, geometry=result.geometry, **options)
-        if source == "measured":
-            force_error, cof_error = trial_sensor_error(trial)
+        if sensor_error:
+            force_error, cof_error = sensor_error
             print(f"  contact uncertainty: {args.contact_uncertainty} draws of the measured contact within the "
                   f"sensor's error (force SD {force_error:g} of the reading, CoF SD {1e3 * cof_error:g} mm)")
-            ascent = phases.mask("ascent") if phases is not None else None
-            bands = measured_contact_uncertainty(trial.model, kin, contacts=trial_measured_contacts(trial, ascent),
-                                                 force_error_fraction=force_error, cof_error_m=cof_error, **draws)
+            bands = measured_contact_uncertainty(trial.model, kin, contacts=contacts, force_error_fraction=force_error,
+                                                 cof_error_m=cof_error, **draws)
         else:
             contact = trial_normative_contact(trial)
             print(f"  contact uncertainty: {args.contact_uncertainty} draws of the normative {contact.posture} contact")
@@ -261,7 +260,7 @@ def cmd_view(args) -> int:
     trial = pairs = None
     if args.trial or source.suffix == ".toml":  # the trial's motion, plates and the contact hkf run used
         args.trial = args.trial or str(source)
-        trial, pairs, _ = _trial_and_contact(args)
+        trial, _, pairs, _ = _trial_and_contact(args)
     path = write_viewer_html(trial if source.suffix == ".toml" else source, out, model=args.model, trial=trial,
                              contact_pairs=pairs, max_frames=args.max_frames)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in a web browser (no server needed)")

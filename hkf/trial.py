@@ -102,7 +102,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .contact import check_posture, normative_contact, read_measured_contact, resample_contact
+from .contact import check_posture, contact_pairs, normative_contact, read_measured_contact, resample_contact
 from .dynamics import ForcePlate
 from .errors import HkfError
 from .io import MarkerData, read_c3d, read_mot, read_trc
@@ -727,14 +727,20 @@ def trial_normative_contact(trial: TrialInputs):
     return normative_contact(trial.model, posture, dataset=c.get("dataset", "thigh_sensor"))
 
 
-def trial_contact_pairs(trial: TrialInputs, ascent: np.ndarray | None = None) -> list:
-    """Intersegmental pairs of the trial's ``[contact]`` source (empty for "none")."""
+def trial_contacts(trial: TrialInputs, ascent: np.ndarray | None = None) -> list:
+    """The :class:`~hkf.contact.ThighContact` of each region of the trial's ``[contact]`` source on its
+    frames (empty for "none")."""
     source = trial.contact.get("source", "none")
     if source == "none":
         return []
     if source == "normative":
-        return trial_normative_contact(trial).pairs(trial.model, trial.kinematics.q)
-    return [c.pair(trial.model, trial.kinematics.q) for c in trial_measured_contacts(trial, ascent)]
+        return trial_normative_contact(trial).on_trial(trial.model, trial.kinematics.q)
+    return trial_measured_contacts(trial, ascent)
+
+
+def trial_contact_pairs(trial: TrialInputs, ascent: np.ndarray | None = None) -> list:
+    """Intersegmental pairs of the trial's ``[contact]`` source (empty for "none")."""
+    return contact_pairs(trial.model, trial.kinematics.q, trial_contacts(trial, ascent))
 
 
 def trial_measured_contacts(trial: TrialInputs, ascent: np.ndarray | None = None) -> list:
