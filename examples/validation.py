@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -229,6 +230,13 @@ def eversion_capacity(model, c, stance: np.ndarray) -> str:
             + ", ".join(f"{n} {v:.1f}" for v, n in top) + ")")
 
 
+def _reserve_coordinates(c, top: int) -> str:
+    """The ``top`` coordinates that needed reserves most often, with their share of all frames."""
+    rep = c.muscles.reserves
+    worst = sorted(zip(rep.frame_share, rep.coordinates), reverse=True)[:top]
+    return ", ".join(f"{n} {100 * s:.0f} %" for s, n in worst if s > 0) or "none"
+
+
 def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
     out = []
     for label, toml in WALKS:
@@ -241,8 +249,6 @@ def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
             c = result.conditions["no_contact"]
             comp = c.tibial.compression_bw
             k = int(np.flatnonzero(stance)[np.argmax(comp[stance])])
-            rep = c.muscles.reserves
-            worst = sorted(zip(rep.frame_share, rep.coordinates), reverse=True)[:3]
             extra = ""
             if toml.startswith("gait2354"):
                 extra = _gait2354_moments(trial, c.loads, stance, data)
@@ -258,7 +264,7 @@ def walks(data: Path, sets, sigma: float) -> list[WalkRow]:
             out.append(WalkRow(label, balanced, int(stance.sum()), float(comp[k]), float(c.tibial.ap_shear_bw[k]),
                                float(c.tibial.ml_shear_bw[k]),
                                float((~c.muscles.solution.feasible[stance]).mean()),
-                               ", ".join(f"{n} {100 * s:.0f} %" for s, n in worst if s > 0) or "none", extra))
+                               _reserve_coordinates(c, 3), extra))
             print(f"  {label} [{balanced}]: peak {comp[k]:.2f} BW; {extra}", flush=True)
     return out
 
@@ -275,13 +281,11 @@ def _variant_row(label: str, variant: str, trial, data: Path, balanced: str, sig
                            specific_tension_n_per_cm2=sigma, balanced=balanced, **options)
     c = result.conditions["no_contact"]
     comp = c.tibial.compression_bw
-    rep = c.muscles.reserves
-    worst = sorted(zip(rep.frame_share, rep.coordinates), reverse=True)[:2]
     extra = _gc4_measured(trial, comp, stance, data) if trial.name.startswith("JW") else ""
     print(f"  {label} [{variant}]: peak {comp[stance].max():.2f} BW", flush=True)
     return (f"| {label} | {variant} | {comp[stance].max():.2f} | "
             f"{100 * (~c.muscles.solution.feasible[stance]).mean():.0f} % | "
-            + (", ".join(f"{n} {100 * s:.0f} %" for s, n in worst if s > 0) or "none") + f" | {extra} |")
+            + _reserve_coordinates(c, 2) + f" | {extra} |")
 
 
 def knee_alignments(data: Path, balanced: str, sigma: float) -> list[str]:
@@ -359,6 +363,19 @@ def tendon_ratios(degrees=(10.0, 70.0, 120.0, 150.0)) -> str:
     return ", ".join(f"{r:.2f} at {d:.0f}°" for d, r in zip(degrees, ratio))
 
 
+def _code_version() -> str:
+    """The commit the figures come from (and whether the code had uncommitted changes), for the page."""
+    def git(*cmd):
+        return subprocess.run(["git", "-C", str(HERE.parent), *cmd], capture_output=True, text=True, check=True).stdout
+
+    try:
+        commit = git("rev-parse", "--short", "HEAD").strip()
+        dirty = [line for line in git("status", "--porcelain").splitlines() if not line.endswith("docs/validation.md")]
+    except (OSError, subprocess.CalledProcessError):
+        return "code outside a git checkout"
+    return f"commit `{commit}`" + (" with uncommitted changes" if dirty else "")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=HERE.parent.parent / "shared" / "data")
@@ -385,7 +402,8 @@ def main(argv=None) -> int:
         "(the reasoning); do not edit by hand -->",
         f"# Validation (σ = {args.sigma:g} N/cm²)",
         "",
-        "Command: `python examples/validation.py` (data in `../shared/data` beside the clone; about 5 minutes).",
+        "Command: `python examples/validation.py` (data in `../shared/data` beside the clone; about 5 minutes); "
+        f"this page was written from {_code_version()}.",
         "Comparisons are against **measured** values where they exist (the GC4 instrumented implant; published",
         "instrumented-knee ranges) and otherwise against **peer models**: the OpenSim Gait2354 inverse dynamics",
         "shipped with the walk, and the thesis' own model (Tables 6-1, 6-2): neither is ground truth.",
